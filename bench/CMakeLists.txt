@@ -1,0 +1,1 @@
+# Benchmarks: executables that print tables of measured figures (never timed tests).

@@ -1,0 +1,35 @@
+# The link line is the layering:
+#   optix_core    SE(2), PoseAccumulator, trajectory metrics          (Eigen only)
+#   optix         camera, calibration, tracking, loop closure, facade   (optix_core, OpenCV, json; Ceres PRIVATE)
+#   optix_sim     floor simulator                                       (optix, OpenCV)
+#   optix_capture frame sources: files, V4L2, Aravis                    (optix; Aravis PRIVATE)
+
+add_library(optix_core STATIC
+  src/pose_accumulator.cpp
+)
+add_library(optix::optix_core ALIAS optix_core)
+target_include_directories(optix_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(optix_core PUBLIC Eigen3::Eigen)
+target_compile_features(optix_core PUBLIC cxx_std_17)
+optix_set_warnings(optix_core)
+
+add_library(optix STATIC
+  src/camera.cpp
+  src/rectifier.cpp
+  src/calibration_file.cpp
+)
+add_library(optix::optix ALIAS optix)
+target_include_directories(optix PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(optix
+  PUBLIC optix_core ${OpenCV_LIBS} Threads::Threads
+  PRIVATE nlohmann_json::nlohmann_json Ceres::ceres)
+target_compile_features(optix PUBLIC cxx_std_17)
+optix_set_warnings(optix)
+
+add_subdirectory(sim)
+add_subdirectory(capture)

@@ -1,0 +1,1 @@
+# optix_capture: frame sources (files, image sequences, V4L2, Aravis).

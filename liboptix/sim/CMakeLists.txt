@@ -1,0 +1,1 @@
+# optix_sim: the floor simulator (issue "Floor simulator"). Sources are added by that component.

@@ -1,0 +1,16 @@
+include(Catch)
+
+add_library(optix_test_main OBJECT test_main.cpp)
+target_link_libraries(optix_test_main PUBLIC Catch2::Catch2)
+
+# optix_add_test(NAME SOURCES... LIBS ...): one Catch2 executable, its cases registered with CTest.
+function(optix_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES} $<TARGET_OBJECTS:optix_test_main>)
+  target_link_libraries(${name} PRIVATE Catch2::Catch2 ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE OPTIX_TESTDATA_DIR="${PROJECT_SOURCE_DIR}/testdata")
+  optix_set_warnings(${name})
+  catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
+endfunction()
+
+optix_add_test(test_types SOURCES test_types.cpp LIBS optix_core)

@@ -1,0 +1,1 @@
+# Thin command-line tools: each parses flags into the library's Options and calls one function.
