@@ -1,0 +1,185 @@
+// FrameTracker: relative motion of the camera over the floor from consecutive frames (thesis section 2.2.4.2).
+//
+// Two modes on the same interface:
+//   kOptix  (default) rectified straight-down floor image (Rectifier), grid-bucketed single-level ORB in the lens
+//           valid mask, tracking against a keyframe, constant-velocity prior for guided matching, two-point
+//           RANSAC + least squares in floor mm, sub-pixel photometric SE(2) refinement against the keyframe,
+//           online floor distance / tilt estimation, and a per-frame status.
+//   kThesis the thesis baseline, faithfully: plain undistortion maps with the same K (floor tilt ignored), ORB with
+//           about 1000 features on the default pyramid, brute-force Hamming 2-NN, ratio 0.8,
+//           estimateAffinePartial2D (scale ignored), frame to frame, eq. 22-23, translation scaled by
+//           lambda = floor_distance_mm / sqrt(fx * fy) and converted to the cam frame (X = +u, Y = -v).
+//
+// Output: T_prev_cur, the motion of the cam floor frame since the previous non-lost frame (mm, rad), to be
+// composed onto PoseAccumulator::AddCameraMotion. p_prev = T_prev_cur * p_cur for a fixed floor point.
+#pragma once
+
+#include "optix/camera.hpp"
+#include "optix/features.hpp"
+#include "optix/types.hpp"
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include <memory>
+#include <string>
+
+namespace optix {
+
+enum class TrackerMode { kOptix, kThesis };
+enum class TrackStatus {
+  kOk,        ///< motion measured with full confidence
+  kDegraded,  ///< motion measured, but with few inliers / high residual / partial occlusion; still accumulated
+  kLost       ///< no motion measured; T_prev_cur is identity, the pose is held; the tracker re-acquires itself
+};
+
+/// "ok", "degraded", "lost".
+const char* TrackStatusName(TrackStatus status);
+/// "optix", "thesis".
+const char* TrackerModeName(TrackerMode mode);
+
+struct FrameTrackerOptions {
+  TrackerMode mode = TrackerMode::kOptix;
+
+  // ---- Rectified image (optix mode) ----
+  /// Floor sampling of the rectified image, mm/px; 0: floor_distance_mm / sqrt(fx * fy).
+  double mm_per_px = 0.0;
+  /// Pixels eroded from the lens-valid mask border.
+  int mask_erosion_px = 2;
+
+  // ---- Features ----
+  /// Optix mode feature extractor (grid bucketing, single pyramid level).
+  FeatureExtractorOptions features;
+  /// Thesis mode: ORB features per frame (thesis shows ~950), default 8-level pyramid.
+  int thesis_max_features = 1000;
+  /// Lowe ratio (thesis eq. 18). Used by both modes.
+  double ratio = 0.8;
+  /// Optix mode: maximal Hamming distance of an accepted match, bits.
+  int max_hamming = 64;
+
+  // ---- Motion prior / guided matching (optix mode) ----
+  /// Use a constant-velocity prediction of the frame's motion to guide matching.
+  bool use_motion_prior = true;
+  /// Guided-matching radius around the predicted position, mm. Covers the prediction error (acceleration
+  /// between frames); about 8 mm handles 0.5 g at 30 fps with margin.
+  double guided_search_radius_mm = 8.0;
+  /// When guided matching fails, retry unguided (full brute force).
+  bool unguided_fallback = true;
+
+  // ---- Robust fit ----
+  /// RANSAC inlier threshold, rectified px (converted to mm with mm_per_px).
+  double ransac_threshold_px = 1.5;
+  int ransac_max_iterations = 300;
+
+  // ---- Photometric refinement (optix mode) ----
+  /// Sub-pixel inverse-compositional SE(2) Lucas-Kanade of the current frame against the keyframe.
+  bool photometric_refinement = true;
+  /// Iterations per pyramid level.
+  int photometric_max_iterations = 30;
+  /// Coarse-to-fine levels of the photometric refinement (1 = full resolution only).
+  int photometric_levels = 2;
+  /// Stop when the update is below this, px (translation) / px-equivalent at the image radius (rotation).
+  double photometric_epsilon_px = 1e-4;
+  /// Reject the photometric result when it moves further than this from the feature fit, px.
+  double photometric_max_correction_px = 2.0;
+
+  // ---- Keyframes (optix mode) ----
+  /// Switch keyframe when the overlap of the current view with the keyframe drops below this fraction (0..1).
+  double keyframe_min_overlap = 0.65;
+  /// Switch keyframe when inliers drop below this fraction of the keyframe's features (0..1).
+  double keyframe_min_inlier_fraction = 0.25;
+
+  // ---- Online floor geometry (optix mode) ----
+  /// Estimate the floor distance online from the scale change between keyframe and frame.
+  bool estimate_floor_distance = true;
+  /// Estimate the camera tilt online from the planar homography between keyframe and frame.
+  bool estimate_tilt = true;
+  /// Largest accepted deviation of the online floor distance from the calibration, mm.
+  double max_floor_distance_change_mm = 10.0;
+  /// Largest accepted deviation of the online tilt from the calibration, deg.
+  double max_tilt_change_deg = 2.0;
+
+  // ---- Status ----
+  /// Fewer inliers than this: lost.
+  int min_inliers = 12;
+  /// Fewer inliers than this (but >= min_inliers): degraded.
+  int ok_inliers = 40;
+  /// Residual (RMS transfer error of inliers) above this, px: degraded.
+  double max_ok_residual_px = 0.8;
+  /// Fraction of the valid view that must carry texture (not blank / saturated / occluded) for ok (0..1).
+  double min_ok_textured_fraction = 0.5;
+  /// Largest plausible motion between two frames, mm; larger fits are treated as failures.
+  double max_step_mm = 60.0;
+
+  /// True when every field is in range; otherwise writes a one-line reason naming the field.
+  bool IsValid(std::string* error) const;
+};
+
+struct TrackResult {
+  TrackStatus status = TrackStatus::kLost;
+  /// Why the status is not ok (empty when ok), e.g. "too few features (3 < 12)".
+  std::string reason;
+  /// Cam-frame motion since the previous non-lost frame (mm, rad): p_prev = T_prev_cur * p_cur. Identity when
+  /// lost. Compose onto PoseAccumulator::AddCameraMotion.
+  SE2 T_prev_cur;
+  /// Cam-frame pose of this frame relative to the current keyframe (optix mode; thesis: = T_prev_cur).
+  SE2 T_key_cur;
+  int num_features = 0;
+  int num_matches = 0;
+  int num_inliers = 0;
+  /// RMS transfer error of the inliers, mm.
+  double residual_mm = 0.0;
+  /// Photometric RMS intensity residual of the refinement, grey levels (negative when not run).
+  double photometric_rms = -1.0;
+  /// True when this frame became the new keyframe (first frame and re-acquisitions included).
+  bool keyframe_changed = false;
+  /// Online estimates of the floor geometry (equal to the calibration when not estimated).
+  double floor_distance_mm = 0.0;
+  Eigen::Vector3d floor_normal_cam = Eigen::Vector3d(0.0, 0.0, 1.0);
+  /// Timestamp of the frame.
+  TimestampNs t_ns = 0;
+};
+
+class FrameTracker {
+ public:
+  /// Throws std::invalid_argument when the calibration or the options are invalid.
+  FrameTracker(const CameraCalibration& calibration, const FrameTrackerOptions& options);
+  ~FrameTracker();
+  FrameTracker(FrameTracker&&) noexcept;
+  FrameTracker& operator=(FrameTracker&&) noexcept;
+  FrameTracker(const FrameTracker&) = delete;
+  FrameTracker& operator=(const FrameTracker&) = delete;
+
+  /// Rectifies (optix: straight-down square-pixel floor view; thesis: plain undistortion) one raw 8-bit grey frame
+  /// of the calibrated size. Thread-safe and independent of tracking state, so a pipeline may rectify frame k+1
+  /// while TrackRectified runs on frame k. Throws std::invalid_argument on a wrong size or type.
+  void Rectify(const cv::Mat& raw_grey, cv::Mat* rectified) const;
+
+  /// Tracks one frame produced by Rectify. Frames must come in time order.
+  TrackResult TrackRectified(const cv::Mat& rectified, TimestampNs t_ns);
+
+  /// Rectify + TrackRectified.
+  TrackResult Track(const cv::Mat& raw_grey, TimestampNs t_ns);
+
+  /// Forgets the keyframe, the motion prior and the online floor estimates; the next frame starts afresh.
+  void Reset();
+
+  /// Features of the last tracked frame (points_cam_mm in that frame's cam frame).
+  const FrameFeatures& current_features() const;
+
+  /// Valid-pixel mask of the rectified image (CV_8UC1, 255 = floor seen through the valid lens region).
+  const cv::Mat& valid_mask() const;
+  /// Floor sampling of the rectified image, mm/px (thesis mode: lambda).
+  double mm_per_px() const;
+  /// Rectified pixel -> floor point in the cam frame, mm (thesis mode: X = lambda (u - cx), Y = -lambda (v - cy)).
+  Eigen::Vector2d RectifiedToFloor(const Eigen::Vector2d& rectified_px) const;
+
+  const FrameTrackerOptions& options() const;
+  const CameraCalibration& calibration() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace optix
