@@ -6,6 +6,8 @@
 
 add_library(optix_core STATIC
   src/pose_accumulator.cpp
+  src/trajectory_metrics.cpp
+  src/trajectory_io.cpp
 )
 add_library(optix::optix_core ALIAS optix_core)
 target_include_directories(optix_core PUBLIC
