@@ -6,6 +6,7 @@
 
 add_library(optix_core STATIC
   src/pose_accumulator.cpp
+  src/atomic_file.cpp
   src/trajectory_metrics.cpp
   src/trajectory_io.cpp
 )
@@ -21,6 +22,7 @@ add_library(optix STATIC
   src/camera.cpp
   src/rectifier.cpp
   src/calibration_file.cpp
+  src/detail/mini_yaml.cpp
 )
 add_library(optix::optix ALIAS optix)
 target_include_directories(optix PUBLIC
