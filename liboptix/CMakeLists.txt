@@ -23,6 +23,9 @@ add_library(optix STATIC
   src/rectifier.cpp
   src/calibration_file.cpp
   src/detail/mini_yaml.cpp
+  src/frame_source.cpp
+  src/frame_mailbox.cpp
+  src/events.cpp
 )
 add_library(optix::optix ALIAS optix)
 target_include_directories(optix PUBLIC
