@@ -14,3 +14,4 @@ function(optix_add_test name)
 endfunction()
 
 optix_add_test(test_types SOURCES test_types.cpp LIBS optix_core)
+optix_add_test(test_pose_accumulator SOURCES test_pose_accumulator.cpp LIBS optix_core)
