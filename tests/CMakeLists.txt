@@ -15,3 +15,5 @@ endfunction()
 
 optix_add_test(test_types SOURCES test_types.cpp LIBS optix_core)
 optix_add_test(test_pose_accumulator SOURCES test_pose_accumulator.cpp LIBS optix_core)
+optix_add_test(test_calibration_file SOURCES test_calibration_file.cpp LIBS optix)
+optix_add_test(test_atomic_file SOURCES test_atomic_file.cpp LIBS optix_core)

@@ -23,6 +23,15 @@ std::string FirstLine(const std::string& s) {
   return nl == std::string::npos ? s : s.substr(0, nl);
 }
 
+// OpenCV's FileStorage parsers put "(<line>): <problem>" into the function name field of their exceptions.
+std::string OpenCvMessage(const cv::Exception& e) {
+  if (e.code == cv::Error::StsParseError && e.func.size() > 1 && e.func[0] == '(') {
+    const std::string::size_type close = e.func.find("): ");
+    if (close != std::string::npos) return "line " + e.func.substr(1, close - 1) + ": " + e.func.substr(close + 3);
+  }
+  return FirstLine(e.err);
+}
+
 std::string LowerExtension(const std::string& path) {
   const std::string::size_type dot = path.find_last_of('.');
   const std::string::size_type slash = path.find_last_of('/');
@@ -47,7 +56,7 @@ class StorageReader {
     try {
       storage_.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
     } catch (const cv::Exception& e) {
-      throw CalibrationError(path + ": not a valid OpenCV FileStorage file: " + FirstLine(e.err));
+      throw CalibrationError(path + ": not a valid OpenCV FileStorage file: " + OpenCvMessage(e));
     }
     if (!storage_.isOpened()) throw CalibrationError(path + ": not a valid OpenCV FileStorage file");
     if (!storage_.root().isMap()) throw CalibrationError(path + ": top level is not a map of keys");
@@ -97,7 +106,7 @@ class StorageReader {
     try {
       node >> mat;
     } catch (const cv::Exception& e) {
-      KeyError(path_, key, "malformed matrix: " + FirstLine(e.err));
+      KeyError(path_, key, "malformed matrix: " + OpenCvMessage(e));
     }
     if (mat.empty() && (node["rows"].empty() || static_cast<int>(node["rows"]) != 0)) {
       KeyError(path_, key, "malformed matrix");
@@ -342,7 +351,7 @@ void SaveCalibrationFile(const std::string& path, const CameraCalibration& calib
        << calibration.isocentre_in_base_mm.y() << "]";
     text = fs.releaseAndGetString();
   } catch (const cv::Exception& e) {
-    throw CalibrationError(path + ": cannot serialize: " + FirstLine(e.err));
+    throw CalibrationError(path + ": cannot serialize: " + OpenCvMessage(e));
   }
   try {
     WriteFileAtomically(path, text);
