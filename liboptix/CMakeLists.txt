@@ -9,6 +9,7 @@ add_library(optix_core STATIC
   src/atomic_file.cpp
   src/trajectory_metrics.cpp
   src/trajectory_io.cpp
+  src/optotrak.cpp
 )
 add_library(optix::optix_core ALIAS optix_core)
 target_include_directories(optix_core PUBLIC

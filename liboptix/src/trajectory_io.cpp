@@ -1,6 +1,8 @@
 // Trajectory and events files (see trajectory_io.hpp).
 #include "optix/trajectory_io.hpp"
 
+#include "detail/text_fields.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -14,6 +16,13 @@
 namespace optix {
 namespace {
 
+using detail::ParseDouble;
+using detail::ParseInt64;
+using detail::SplitCsv;
+using detail::SplitWhitespace;
+using detail::StripCarriageReturn;
+using detail::Trim;
+
 [[noreturn]] void Fail(const std::string& path, std::size_t line, const std::string& problem) {
   std::ostringstream msg;
   msg << path;
@@ -26,57 +35,6 @@ std::ifstream OpenForRead(const std::string& path) {
   std::ifstream in(path);
   if (!in) Fail(path, 0, std::string("cannot open for reading: ") + std::strerror(errno));
   return in;
-}
-
-std::string Trim(const std::string& s) {
-  std::size_t b = 0, e = s.size();
-  while (b < e && std::isspace(static_cast<unsigned char>(s[b]))) ++b;
-  while (e > b && std::isspace(static_cast<unsigned char>(s[e - 1]))) --e;
-  return s.substr(b, e - b);
-}
-
-std::vector<std::string> SplitCsv(const std::string& line) {
-  std::vector<std::string> fields;
-  std::string field;
-  std::istringstream in(line);
-  while (std::getline(in, field, ',')) fields.push_back(Trim(field));
-  if (!line.empty() && line.back() == ',') fields.emplace_back();
-  return fields;
-}
-
-std::vector<std::string> SplitWhitespace(const std::string& line) {
-  std::vector<std::string> fields;
-  std::istringstream in(line);
-  std::string field;
-  while (in >> field) fields.push_back(field);
-  return fields;
-}
-
-/// Parses a whole field as a double (accepts nan/inf); false when it is not a number.
-bool ParseDouble(const std::string& text, double* value) {
-  if (text.empty()) return false;
-  const char* begin = text.c_str();
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(begin, &end);
-  if (end == begin || *end != '\0' || errno == ERANGE) return false;
-  *value = v;
-  return true;
-}
-
-bool ParseInt64(const std::string& text, std::int64_t* value) {
-  if (text.empty()) return false;
-  const char* begin = text.c_str();
-  char* end = nullptr;
-  errno = 0;
-  const long long v = std::strtoll(begin, &end, 10);
-  if (end == begin || *end != '\0' || errno == ERANGE) return false;
-  *value = static_cast<std::int64_t>(v);
-  return true;
-}
-
-void StripCarriageReturn(std::string* line) {
-  if (!line->empty() && line->back() == '\r') line->pop_back();
 }
 
 std::ofstream OpenForWrite(const std::string& path) {
