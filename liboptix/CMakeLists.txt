@@ -22,6 +22,10 @@ optix_set_warnings(optix_core)
 add_library(optix STATIC
   src/camera.cpp
   src/rectifier.cpp
+  src/features.cpp
+  src/frame_tracker.cpp
+  src/detail/photometric_aligner.cpp
+  src/detail/planar_motion.cpp
   src/calibration_file.cpp
   src/detail/mini_yaml.cpp
   src/frame_source.cpp

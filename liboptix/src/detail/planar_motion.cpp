@@ -1,0 +1,113 @@
+// Planar motion from a rectified-view homography (planar_motion.hpp).
+#include "detail/planar_motion.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+
+#include <cmath>
+
+namespace optix::detail {
+
+Eigen::Matrix3d TiltHomography(const Eigen::Vector2d& tilt_rad) {
+  const Eigen::Vector3d w(tilt_rad.x(), tilt_rad.y(), 0.0);
+  const double angle = w.norm();
+  if (angle < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+Eigen::Matrix3d SimilarityHomography(const PlanarMotion& motion) {
+  const double c = motion.sigma * std::cos(motion.theta_rad), s = motion.sigma * std::sin(motion.theta_rad);
+  Eigen::Matrix3d S;
+  S << c, -s, motion.t.x(), s, c, motion.t.y(), 0.0, 0.0, 1.0;
+  return S;
+}
+
+namespace {
+
+using Params = Eigen::Matrix<double, 6, 1>;  // theta, log sigma, tx, ty, tilt_x, tilt_y
+
+PlanarMotion FromParams(const Params& p) {
+  PlanarMotion m;
+  m.theta_rad = p(0);
+  m.sigma = std::exp(p(1));
+  m.t = Eigen::Vector2d(p(2), p(3));
+  m.tilt_cur_rad = Eigen::Vector2d(p(4), p(5));
+  return m;
+}
+
+Eigen::Vector2d Apply(const Eigen::Matrix3d& H, const Eigen::Vector2d& x) {
+  const Eigen::Vector3d y = H * Eigen::Vector3d(x.x(), x.y(), 1.0);
+  return y.head<2>() / y.z();
+}
+
+}  // namespace
+
+PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                             const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                             bool estimate_scale, bool estimate_tilt) {
+  constexpr int kGrid = 5;
+  std::vector<Eigen::Vector2d> samples, targets;
+  for (int i = 0; i < kGrid; ++i) {
+    for (int j = 0; j < kGrid; ++j) {
+      const Eigen::Vector2d x((2.0 * i / (kGrid - 1) - 1.0) * half_extent.x(),
+                              (2.0 * j / (kGrid - 1) - 1.0) * half_extent.y());
+      samples.push_back(x);
+      targets.push_back(Apply(H_key_cur, x));
+    }
+  }
+  const Eigen::Matrix3d G_key = TiltHomography(tilt_key_rad);
+  const int m = static_cast<int>(samples.size());
+  auto residuals = [&](const Params& p) {
+    const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(p)) * TiltHomography(p.tail<2>()).transpose();
+    Eigen::VectorXd r(2 * m);
+    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = Apply(H, samples[k]) - targets[k];
+    return r;
+  };
+  Params p;
+  p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
+  bool free[6] = {true, estimate_scale, true, true, estimate_tilt, estimate_tilt};
+  for (int it = 0; it < 12; ++it) {
+    const Eigen::VectorXd r0 = residuals(p);
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(2 * m, 6);
+    for (int c = 0; c < 6; ++c) {
+      if (!free[c]) continue;
+      const double h = 1e-6;
+      Params pp = p, pm = p;
+      pp(c) += h;
+      pm(c) -= h;
+      J.col(c) = (residuals(pp) - residuals(pm)) / (2.0 * h);
+    }
+    Eigen::Matrix<double, 6, 6> A = J.transpose() * J;
+    Eigen::Matrix<double, 6, 1> g = J.transpose() * r0;
+    for (int c = 0; c < 6; ++c) {
+      if (!free[c]) {
+        A.row(c).setZero();
+        A.col(c).setZero();
+        A(c, c) = 1.0;
+        g(c) = 0.0;
+      }
+    }
+    const Params step = A.ldlt().solve(-g);
+    if (!step.allFinite()) break;
+    p += step;
+    if (step.norm() < 1e-12) break;
+  }
+  PlanarMotion out = FromParams(p);
+  const Eigen::VectorXd r = residuals(p);
+  out.rms_px = focal_px * std::sqrt(r.squaredNorm() / m);
+  return out;
+}
+
+SE2 PlanarMotionToFloor(const PlanarMotion& motion, double floor_distance_key_mm) {
+  return SE2(floor_distance_key_mm * motion.t.x(), -floor_distance_key_mm * motion.t.y(), -motion.theta_rad);
+}
+
+PlanarMotion FloorToPlanarMotion(const SE2& T_key_cur, double floor_distance_key_mm) {
+  PlanarMotion m;
+  m.theta_rad = -T_key_cur.yaw_rad();
+  m.sigma = 1.0;
+  m.t = Eigen::Vector2d(T_key_cur.x_mm() / floor_distance_key_mm, -T_key_cur.y_mm() / floor_distance_key_mm);
+  return m;
+}
+
+}  // namespace optix::detail

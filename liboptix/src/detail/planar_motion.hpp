@@ -1,0 +1,44 @@
+// Planar motion from a homography between two rectified (virtual straight-down) floor views.
+//
+// Model (normalized rectified coordinates, see photometric_aligner.hpp): each frame's rectified view is the true
+// nadir view of the floor at that frame's height d_i, seen through a small unknown camera rotation G(tilt_i) (the
+// wobble not covered by the calibration):  x_i = G(tilt_i) n_i,  n_i = F * p_i / d_i  with F = diag(1, -1) (image v
+// is floor -Y) and p_i the floor point in cam frame i. A floor motion p_key = T_key_cur p_cur then gives
+//   H_key_cur = G(tilt_key) * S(sigma, theta, t) * G(tilt_cur)^-1,   sigma = d_cur / d_key,
+// where S is a similarity of the nadir views. Given the keyframe's tilt, the 8-DOF measured homography fixes the
+// motion (theta, t), the height ratio sigma and the current tilt (6 unknowns, least squares over the view).
+// The metric motion follows: yaw = -theta, translation = d_key * F * t.
+#pragma once
+
+#include "optix/types.hpp"
+
+#include <Eigen/Core>
+
+namespace optix::detail {
+
+/// Rotation homography of a small camera tilt (rotation vector (wx, wy, 0), rad) in normalized coordinates.
+Eigen::Matrix3d TiltHomography(const Eigen::Vector2d& tilt_rad);
+
+struct PlanarMotion {
+  double theta_rad = 0.0;                          ///< image-plane rotation of the nadir views
+  double sigma = 1.0;                              ///< d_cur / d_key
+  Eigen::Vector2d t = Eigen::Vector2d::Zero();     ///< nadir-view translation, normalized
+  Eigen::Vector2d tilt_cur_rad = Eigen::Vector2d::Zero();
+  double rms_px = 0.0;                             ///< model-fit RMS over the view, px
+};
+
+/// S(sigma, theta, t) = [sigma R(theta) t; 0 1].
+Eigen::Matrix3d SimilarityHomography(const PlanarMotion& motion);
+
+/// Least-squares fit of the model to H_key_cur over a grid covering +-half_extent (normalized). `init` supplies the
+/// starting point and the fixed values of parameters not estimated. focal_px converts the RMS to pixels.
+PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                             const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                             bool estimate_scale, bool estimate_tilt);
+
+/// Metric floor motion p_key = T_key_cur p_cur from the nadir-view similarity and the keyframe height.
+SE2 PlanarMotionToFloor(const PlanarMotion& motion, double floor_distance_key_mm);
+/// Inverse of PlanarMotionToFloor for sigma = 1 (initial guesses from a floor motion).
+PlanarMotion FloorToPlanarMotion(const SE2& T_key_cur, double floor_distance_key_mm);
+
+}  // namespace optix::detail

@@ -1,0 +1,528 @@
+// FrameTracker: optix keyframe tracker and the thesis baseline (frame_tracker.hpp).
+#include "optix/frame_tracker.hpp"
+
+#include "detail/photometric_aligner.hpp"
+#include "detail/planar_motion.hpp"
+#include "optix/rectifier.hpp"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+
+namespace optix {
+
+const char* TrackStatusName(TrackStatus status) {
+  switch (status) {
+    case TrackStatus::kOk: return "ok";
+    case TrackStatus::kDegraded: return "degraded";
+    case TrackStatus::kLost: return "lost";
+  }
+  return "unknown";
+}
+
+const char* TrackerModeName(TrackerMode mode) {
+  switch (mode) {
+    case TrackerMode::kOptix: return "optix";
+    case TrackerMode::kThesis: return "thesis";
+  }
+  return "unknown";
+}
+
+bool FrameTrackerOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& message) {
+    if (error) *error = message;
+    return false;
+  };
+  auto finite_positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!std::isfinite(mm_per_px) || mm_per_px < 0.0) return fail("mm_per_px must be >= 0 (0 = automatic)");
+  if (mask_erosion_px < 0 || mask_erosion_px > 50) return fail("mask_erosion_px must be in 0..50");
+  std::string sub;
+  if (!features.IsValid(&sub)) return fail(sub);
+  if (thesis_max_features < 10) return fail("thesis_max_features must be >= 10");
+  if (!(ratio > 0.0 && ratio <= 1.0)) return fail("ratio must be in (0, 1]");
+  if (max_hamming < 1 || max_hamming > 256) return fail("max_hamming must be in 1..256");
+  if (!finite_positive(guided_search_radius_mm)) return fail("guided_search_radius_mm must be > 0");
+  if (!finite_positive(ransac_threshold_px)) return fail("ransac_threshold_px must be > 0");
+  if (ransac_max_iterations < 1) return fail("ransac_max_iterations must be >= 1");
+  if (photometric_max_iterations < 1) return fail("photometric_max_iterations must be >= 1");
+  if (photometric_levels < 1 || photometric_levels > 4) return fail("photometric_levels must be in 1..4");
+  if (!finite_positive(photometric_epsilon_px)) return fail("photometric_epsilon_px must be > 0");
+  if (!finite_positive(photometric_max_correction_px)) return fail("photometric_max_correction_px must be > 0");
+  if (!(keyframe_min_overlap > 0.0 && keyframe_min_overlap < 1.0)) return fail("keyframe_min_overlap must be in (0, 1)");
+  if (!(keyframe_min_inlier_fraction >= 0.0 && keyframe_min_inlier_fraction < 1.0))
+    return fail("keyframe_min_inlier_fraction must be in [0, 1)");
+  if (!finite_positive(max_floor_distance_change_mm)) return fail("max_floor_distance_change_mm must be > 0");
+  if (!finite_positive(max_tilt_change_deg)) return fail("max_tilt_change_deg must be > 0");
+  if (min_inliers < 3) return fail("min_inliers must be >= 3");
+  if (ok_inliers < min_inliers) return fail("ok_inliers must be >= min_inliers");
+  if (!finite_positive(max_ok_residual_px)) return fail("max_ok_residual_px must be > 0");
+  if (!(min_ok_textured_fraction >= 0.0 && min_ok_textured_fraction <= 1.0))
+    return fail("min_ok_textured_fraction must be in [0, 1]");
+  if (!finite_positive(max_step_mm)) return fail("max_step_mm must be > 0");
+  return true;
+}
+
+namespace {
+
+// Constant-velocity extrapolation of the last frame step to a new frame interval.
+SE2 ScaleMotion(const SE2& step, double factor) { return SE2::Exp(factor * step.Log()); }
+
+}  // namespace
+
+struct FrameTracker::Impl {
+  CameraCalibration calibration;
+  FrameTrackerOptions options;
+  FloorCamera camera;
+  std::unique_ptr<Rectifier> rectifier;  // optix mode
+  cv::Mat thesis_map1, thesis_map2;       // thesis mode undistortion maps
+  cv::Mat full_mask;                      // thesis mode: every pixel valid
+  cv::Mat photometric_mask;               // optix mode: valid mask eroded for the smoothing kernel
+  double lambda_mm_per_px = 0.0;          // thesis scale
+  Eigen::Vector2d principal_px = Eigen::Vector2d::Zero();
+  double focal_px = 1.0;                  // optix virtual focal length, px
+  Eigen::Vector2d half_extent = Eigen::Vector2d(0.5, 0.5);
+
+  FeatureExtractor extractor;
+  detail::PhotometricAligner aligner;
+  cv::Ptr<cv::ORB> thesis_orb;
+
+  // Tracking state.
+  bool has_keyframe = false;
+  FrameFeatures key_features;
+  double key_floor_distance_mm = 0.0;
+  Eigen::Vector2d key_tilt_rad = Eigen::Vector2d::Zero();
+  SE2 T_key_prev;  // previous non-lost frame in the keyframe
+  double prev_floor_distance_mm = 0.0;
+  Eigen::Vector2d prev_tilt_rad = Eigen::Vector2d::Zero();
+  std::optional<SE2> last_step;  // T_prev_cur of the last tracked frame (velocity prior)
+  double last_step_dt_s = 0.0;
+  std::optional<TimestampNs> prev_t_ns;  // previous non-lost frame
+  int lost_frames = 0;
+  FrameFeatures cur_features;
+
+  Impl(const CameraCalibration& calib, const FrameTrackerOptions& opts)
+      : calibration(calib), options(opts), camera(calib), extractor(opts.features),
+        aligner(detail::PhotometricAlignerOptions{}) {}
+
+  void ResetState() {
+    has_keyframe = false;
+    key_features.clear();
+    key_floor_distance_mm = calibration.floor_distance_mm;
+    key_tilt_rad.setZero();
+    T_key_prev = SE2();
+    prev_floor_distance_mm = calibration.floor_distance_mm;
+    prev_tilt_rad.setZero();
+    last_step.reset();
+    last_step_dt_s = 0.0;
+    prev_t_ns.reset();
+    lost_frames = 0;
+    cur_features.clear();
+  }
+
+  TrackResult TrackOptix(const cv::Mat& rectified, TimestampNs t_ns);
+  TrackResult TrackThesis(const cv::Mat& rectified, TimestampNs t_ns);
+  void MakeKeyframe(const cv::Mat& rectified, double floor_distance_mm, const Eigen::Vector2d& tilt_rad);
+  double Overlap(const SE2& T_key_cur) const;
+  double InlierCoverage(const std::vector<FeatureMatch>& matches, const std::vector<int>& inliers) const;
+};
+
+FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrackerOptions& options) {
+  std::string error;
+  if (!calibration.IsValid(&error)) throw std::invalid_argument("FrameTracker: invalid calibration: " + error);
+  if (!options.IsValid(&error)) throw std::invalid_argument("FrameTracker: invalid options: " + error);
+  impl_ = std::make_unique<Impl>(calibration, options);
+  Impl& s = *impl_;
+  const double fx = calibration.camera_matrix(0, 0), fy = calibration.camera_matrix(1, 1);
+  s.lambda_mm_per_px = calibration.floor_distance_mm / std::sqrt(fx * fy);
+  if (options.mode == TrackerMode::kOptix) {
+    RectifierOptions ro;
+    ro.mm_per_px = options.mm_per_px;
+    ro.mask_erosion_px = options.mask_erosion_px;
+    ro.fixed_point_maps = false;
+    s.rectifier = std::make_unique<Rectifier>(s.camera, ro);
+    s.principal_px = s.rectifier->center_px();
+    s.focal_px = calibration.floor_distance_mm / s.rectifier->mm_per_px();
+    s.half_extent = Eigen::Vector2d(0.5 * s.rectifier->width() / s.focal_px, 0.5 * s.rectifier->height() / s.focal_px);
+    // Smoothing (3 sigma) plus the bilinear neighbour must stay inside valid pixels.
+    cv::erode(s.rectifier->valid_mask(), s.photometric_mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(9, 9)),
+              cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  } else {
+    cv::Mat K(3, 3, CV_64F), dist;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) K.at<double>(r, c) = calibration.camera_matrix(r, c);
+    dist = cv::Mat(calibration.distortion_coefficients, true).reshape(1, 1);
+    if (dist.empty()) dist = cv::Mat::zeros(1, 5, CV_64F);
+    const cv::Size size(calibration.image_width, calibration.image_height);
+    cv::initUndistortRectifyMap(K, dist, cv::Mat(), K, size, CV_16SC2, s.thesis_map1, s.thesis_map2);
+    s.full_mask = cv::Mat(size, CV_8UC1, cv::Scalar(255));
+    s.principal_px = Eigen::Vector2d(calibration.camera_matrix(0, 2), calibration.camera_matrix(1, 2));
+    s.thesis_orb = cv::ORB::create(options.thesis_max_features);
+  }
+  s.ResetState();
+}
+
+FrameTracker::~FrameTracker() = default;
+FrameTracker::FrameTracker(FrameTracker&&) noexcept = default;
+FrameTracker& FrameTracker::operator=(FrameTracker&&) noexcept = default;
+
+void FrameTracker::Rectify(const cv::Mat& raw_grey, cv::Mat* rectified) const {
+  if (rectified == nullptr) throw std::invalid_argument("FrameTracker::Rectify: output is null");
+  const Impl& s = *impl_;
+  if (s.rectifier) {
+    s.rectifier->Rectify(raw_grey, rectified);
+    return;
+  }
+  if (raw_grey.type() != CV_8UC1) throw std::invalid_argument("FrameTracker::Rectify: frame must be 8-bit grey");
+  if (raw_grey.cols != s.calibration.image_width || raw_grey.rows != s.calibration.image_height)
+    throw std::invalid_argument("FrameTracker::Rectify: frame size differs from the calibration");
+  cv::remap(raw_grey, *rectified, s.thesis_map1, s.thesis_map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+}
+
+TrackResult FrameTracker::TrackRectified(const cv::Mat& rectified, TimestampNs t_ns) {
+  Impl& s = *impl_;
+  const cv::Mat& mask = valid_mask();
+  if (rectified.type() != CV_8UC1 || rectified.size() != mask.size())
+    throw std::invalid_argument("FrameTracker::TrackRectified: image must be 8-bit grey of the rectified size " +
+                                std::to_string(mask.cols) + "x" + std::to_string(mask.rows));
+  TrackResult result = s.options.mode == TrackerMode::kOptix ? s.TrackOptix(rectified, t_ns)
+                                                             : s.TrackThesis(rectified, t_ns);
+  result.t_ns = t_ns;
+  return result;
+}
+
+TrackResult FrameTracker::Track(const cv::Mat& raw_grey, TimestampNs t_ns) {
+  cv::Mat rectified;
+  Rectify(raw_grey, &rectified);
+  return TrackRectified(rectified, t_ns);
+}
+
+void FrameTracker::Reset() { impl_->ResetState(); }
+
+const FrameFeatures& FrameTracker::current_features() const { return impl_->cur_features; }
+const cv::Mat& FrameTracker::valid_mask() const {
+  return impl_->rectifier ? impl_->rectifier->valid_mask() : impl_->full_mask;
+}
+double FrameTracker::mm_per_px() const {
+  return impl_->rectifier ? impl_->rectifier->mm_per_px() : impl_->lambda_mm_per_px;
+}
+Eigen::Vector2d FrameTracker::RectifiedToFloor(const Eigen::Vector2d& rectified_px) const {
+  if (impl_->rectifier) return impl_->rectifier->RectifiedToFloor(rectified_px);
+  const double l = impl_->lambda_mm_per_px;
+  return Eigen::Vector2d(l * (rectified_px.x() - impl_->principal_px.x()),
+                         -l * (rectified_px.y() - impl_->principal_px.y()));
+}
+const FrameTrackerOptions& FrameTracker::options() const { return impl_->options; }
+const CameraCalibration& FrameTracker::calibration() const { return impl_->calibration; }
+
+// ---------------------------------------------------------------------------------------------------------------
+// Thesis baseline (section 2.2.4.2, steps 1-11).
+
+TrackResult FrameTracker::Impl::TrackThesis(const cv::Mat& rectified, TimestampNs t_ns) {
+  TrackResult result;
+  result.floor_distance_mm = calibration.floor_distance_mm;
+  result.floor_normal_cam = calibration.floor_normal_cam;
+  FrameFeatures features;
+  thesis_orb->detectAndCompute(rectified, cv::noArray(), features.keypoints_px, features.descriptors);
+  features.points_cam_mm.reserve(features.keypoints_px.size());
+  for (const cv::KeyPoint& kp : features.keypoints_px)
+    features.points_cam_mm.emplace_back(lambda_mm_per_px * (kp.pt.x - principal_px.x()),
+                                        -lambda_mm_per_px * (kp.pt.y - principal_px.y()));
+  result.num_features = static_cast<int>(features.size());
+  cur_features = features;
+  if (!has_keyframe) {
+    if (features.size() < 3) {
+      result.reason = "too few features (" + std::to_string(features.size()) + ")";
+      return result;
+    }
+    key_features = std::move(features);
+    has_keyframe = true;
+    result.status = TrackStatus::kOk;
+    result.keyframe_changed = true;
+    return result;
+  }
+  // Step 7-8: brute-force Hamming, two nearest neighbours, ratio 0.8.
+  std::vector<cv::Point2f> prev_pts, cur_pts;
+  if (!features.empty() && !key_features.empty()) {
+    cv::BFMatcher matcher(cv::NORM_HAMMING);
+    std::vector<std::vector<cv::DMatch>> knn;
+    matcher.knnMatch(features.descriptors, key_features.descriptors, knn, 2);
+    for (const auto& pair : knn) {
+      if (pair.size() < 2 || pair[0].distance >= options.ratio * pair[1].distance) continue;
+      // Image coordinates about the principal point (so the motion is about the optical centre's foot point).
+      const cv::Point2f c(static_cast<float>(principal_px.x()), static_cast<float>(principal_px.y()));
+      cur_pts.push_back(features.keypoints_px[pair[0].queryIdx].pt - c);
+      prev_pts.push_back(key_features.keypoints_px[pair[0].trainIdx].pt - c);
+    }
+  }
+  result.num_matches = static_cast<int>(cur_pts.size());
+  cv::Mat M;
+  std::vector<unsigned char> inlier_mask;
+  if (cur_pts.size() >= 3) M = cv::estimateAffinePartial2D(cur_pts, prev_pts, inlier_mask);
+  if (M.empty()) {
+    // The thesis had no loss handling: the pose is simply not updated and the next frame is compared with this one.
+    result.reason = "no rigid transform (" + std::to_string(cur_pts.size()) + " matches)";
+    key_features = std::move(features);
+    return result;
+  }
+  result.num_inliers = static_cast<int>(std::count(inlier_mask.begin(), inlier_mask.end(), 1));
+  // Eq. 22-23: rotation from atan2(R21, R11), translation (Tx, Ty); the uniform scale is ignored.
+  const double yaw_image = std::atan2(M.at<double>(1, 0), M.at<double>(0, 0));
+  const double tx_px = M.at<double>(0, 2), ty_px = M.at<double>(1, 2);
+  // Image (u right, v down) to cam frame (X = +u, Y = -v): the rotation changes sign, ty flips; lambda scales.
+  result.T_prev_cur = SE2(lambda_mm_per_px * tx_px, -lambda_mm_per_px * ty_px, -yaw_image);
+  result.T_key_cur = result.T_prev_cur;
+  double sum2 = 0.0;
+  const double c = std::cos(yaw_image), sn = std::sin(yaw_image);
+  for (std::size_t i = 0; i < cur_pts.size(); ++i) {
+    if (!inlier_mask[i]) continue;
+    const double u = c * cur_pts[i].x - sn * cur_pts[i].y + tx_px - prev_pts[i].x;
+    const double v = sn * cur_pts[i].x + c * cur_pts[i].y + ty_px - prev_pts[i].y;
+    sum2 += u * u + v * v;
+  }
+  result.residual_mm = result.num_inliers > 0 ? lambda_mm_per_px * std::sqrt(sum2 / result.num_inliers) : 0.0;
+  result.status = TrackStatus::kOk;
+  result.keyframe_changed = true;  // frame to frame: every frame is the next reference
+  key_features = std::move(features);
+  (void)t_ns;
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// OPTIX tracker.
+
+void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_distance_mm,
+                                      const Eigen::Vector2d& tilt_rad) {
+  key_features = cur_features;
+  aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
+  key_floor_distance_mm = floor_distance_mm;
+  key_tilt_rad = tilt_rad;
+  T_key_prev = SE2();
+  has_keyframe = true;
+}
+
+double FrameTracker::Impl::Overlap(const SE2& T_key_cur) const {
+  // Share of the current view's valid floor that is also in the keyframe's valid view.
+  const cv::Mat& mask = rectifier->valid_mask();
+  const SE2 T_key_cur_px = T_key_cur;
+  int total = 0, shared = 0;
+  constexpr int kSteps = 24;
+  for (int i = 0; i < kSteps; ++i) {
+    for (int j = 0; j < kSteps; ++j) {
+      const int u = (2 * i + 1) * mask.cols / (2 * kSteps), v = (2 * j + 1) * mask.rows / (2 * kSteps);
+      if (mask.at<unsigned char>(v, u) == 0) continue;
+      ++total;
+      const Eigen::Vector2d p_key = T_key_cur_px * rectifier->RectifiedToFloor(Eigen::Vector2d(u, v));
+      const Eigen::Vector2d q = rectifier->FloorToRectified(p_key);
+      const int qu = static_cast<int>(std::lround(q.x())), qv = static_cast<int>(std::lround(q.y()));
+      if (qu >= 0 && qv >= 0 && qu < mask.cols && qv < mask.rows && mask.at<unsigned char>(qv, qu)) ++shared;
+    }
+  }
+  return total > 0 ? static_cast<double>(shared) / total : 0.0;
+}
+
+double FrameTracker::Impl::InlierCoverage(const std::vector<FeatureMatch>& matches,
+                                          const std::vector<int>& inliers) const {
+  // Grid cells holding at least one inlier, over the cells that hold any valid floor.
+  const cv::Mat& mask = rectifier->valid_mask();
+  const int gc = options.features.grid_cols, gr = options.features.grid_rows;
+  std::vector<char> has_inlier(static_cast<std::size_t>(gc * gr), 0);
+  for (int i : inliers) {
+    const cv::Point2f& pt = cur_features.keypoints_px[matches[i].query].pt;
+    const int cx = std::clamp(static_cast<int>(pt.x * gc / mask.cols), 0, gc - 1);
+    const int cy = std::clamp(static_cast<int>(pt.y * gr / mask.rows), 0, gr - 1);
+    has_inlier[static_cast<std::size_t>(cy * gc + cx)] = 1;
+  }
+  int valid_cells = 0, covered = 0;
+  for (int cy = 0; cy < gr; ++cy) {
+    for (int cx = 0; cx < gc; ++cx) {
+      const cv::Rect cell(cx * mask.cols / gc, cy * mask.rows / gr, mask.cols / gc, mask.rows / gr);
+      if (cv::countNonZero(mask(cell)) < cell.area() / 2) continue;
+      ++valid_cells;
+      covered += has_inlier[static_cast<std::size_t>(cy * gc + cx)];
+    }
+  }
+  return valid_cells > 0 ? static_cast<double>(covered) / valid_cells : 0.0;
+}
+
+TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs t_ns) {
+  TrackResult result;
+  result.floor_distance_mm = prev_floor_distance_mm;
+  result.floor_normal_cam = calibration.floor_normal_cam;
+  extractor.ExtractFloor(*rectifier, rectified, &cur_features);
+  result.num_features = static_cast<int>(cur_features.size());
+  const double mm_per_px = rectifier->mm_per_px();
+  const double dt_s = prev_t_ns ? 1e-9 * static_cast<double>(t_ns - *prev_t_ns) : 0.0;
+
+  auto lose = [&](const std::string& reason) {
+    result.status = TrackStatus::kLost;
+    result.reason = reason;
+    result.T_prev_cur = SE2();
+    result.T_key_cur = T_key_prev;
+    ++lost_frames;
+    last_step.reset();
+    return result;
+  };
+
+  if (!has_keyframe) {
+    if (result.num_features < 2 * options.min_inliers)
+      return lose("too few features (" + std::to_string(result.num_features) + " < " +
+                  std::to_string(2 * options.min_inliers) + ")");
+    MakeKeyframe(rectified, calibration.floor_distance_mm, Eigen::Vector2d::Zero());
+    prev_t_ns = t_ns;
+    lost_frames = 0;
+    result.status = TrackStatus::kOk;
+    result.keyframe_changed = true;
+    result.floor_distance_mm = key_floor_distance_mm;
+    return result;
+  }
+  if (result.num_features < options.min_inliers)
+    return lose("too few features (" + std::to_string(result.num_features) + " < " +
+                std::to_string(options.min_inliers) + ")");
+
+  // 1. Match against the keyframe, guided by the constant-velocity prediction.
+  RigidFitOptions fit_options;
+  fit_options.inlier_threshold_mm = options.ransac_threshold_px * mm_per_px;
+  fit_options.max_iterations = options.ransac_max_iterations;
+  fit_options.min_inliers = options.min_inliers;
+  MatchOptions match_options;
+  match_options.ratio = options.ratio;
+  match_options.max_hamming = options.max_hamming;
+  std::vector<FeatureMatch> matches;
+  RigidFitResult fit;
+  auto run_fit = [&](const SE2& prior, double radius_mm) {
+    match_options.search_radius_mm = radius_mm;
+    matches = MatchFeatures(cur_features, key_features, match_options, prior);
+    std::vector<Eigen::Vector2d> a, b;
+    a.reserve(matches.size());
+    b.reserve(matches.size());
+    for (const FeatureMatch& m : matches) {
+      a.push_back(key_features.points_cam_mm[m.train]);
+      b.push_back(cur_features.points_cam_mm[m.query]);
+    }
+    fit = FitRigid2DRobust(a, b, fit_options);
+  };
+  bool guided = false;
+  if (options.use_motion_prior && last_step && dt_s > 0.0 && last_step_dt_s > 0.0) {
+    const SE2 predicted = T_key_prev * ScaleMotion(*last_step, dt_s / last_step_dt_s);
+    run_fit(predicted, options.guided_search_radius_mm);
+    guided = true;
+  }
+  if (!guided || (!fit.success && options.unguided_fallback)) run_fit(SE2(), 0.0);
+  result.num_matches = static_cast<int>(matches.size());
+  result.num_inliers = static_cast<int>(fit.inliers.size());
+  if (!fit.success) {
+    const bool trackable = result.num_features >= 2 * options.min_inliers;
+    if (trackable && lost_frames >= 2) {
+      // Re-acquire: the keyframe is out of reach; restart from this frame, holding the pose.
+      MakeKeyframe(rectified, prev_floor_distance_mm, prev_tilt_rad);
+      prev_t_ns = t_ns;
+      lost_frames = 0;
+      last_step.reset();
+      result.status = TrackStatus::kDegraded;
+      result.reason = "re-acquired on a new keyframe (motion while lost is unknown): " + fit.reason;
+      result.keyframe_changed = true;
+      return result;
+    }
+    return lose(fit.reason);
+  }
+  SE2 T_key_cur = fit.T_a_b;
+  if ((T_key_prev.inverse() * T_key_cur).translation_mm().norm() > options.max_step_mm &&
+      last_step.has_value())
+    return lose("implausible step of " + std::to_string((T_key_prev.inverse() * T_key_cur).translation_mm().norm()) +
+                " mm");
+  result.residual_mm = fit.rms_residual_mm;
+  std::vector<std::string> degraded;
+
+  // 2. Photometric refinement against the keyframe and the floor geometry it implies.
+  double cur_floor_distance_mm = key_floor_distance_mm;
+  Eigen::Vector2d cur_tilt_rad = key_tilt_rad;
+  if (options.photometric_refinement && aligner.has_template()) {
+    detail::PlanarMotion init = detail::FloorToPlanarMotion(T_key_cur, key_floor_distance_mm);
+    init.sigma = prev_floor_distance_mm / key_floor_distance_mm;
+    init.tilt_cur_rad = prev_tilt_rad;
+    const Eigen::Matrix3d H_key_cur_init = detail::TiltHomography(key_tilt_rad) *
+                                           detail::SimilarityHomography(init) *
+                                           detail::TiltHomography(init.tilt_cur_rad).transpose();
+    const detail::PhotometricAligner::Result aligned =
+        aligner.Align(rectified, photometric_mask, H_key_cur_init.inverse());
+    result.photometric_rms = aligned.rms;
+    if (aligned.success) {
+      const Eigen::Matrix3d H_key_cur = aligned.H_cur_key.inverse();
+      const detail::PlanarMotion motion =
+          detail::FitPlanarMotion(H_key_cur, key_tilt_rad, init, half_extent, focal_px,
+                                  options.estimate_floor_distance, options.estimate_tilt);
+      const SE2 T_photo = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
+      const double correction_px = (T_photo.translation_mm() - T_key_cur.translation_mm()).norm() / mm_per_px +
+                                   std::abs(WrapAngleRad(T_photo.yaw_rad() - T_key_cur.yaw_rad())) * focal_px *
+                                       half_extent.norm();
+      const double d_mm = motion.sigma * key_floor_distance_mm;
+      const bool plausible = std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
+                             motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
+      if (correction_px <= options.photometric_max_correction_px && plausible && aligned.inlier_fraction > 0.3) {
+        T_key_cur = T_photo;
+        cur_floor_distance_mm = d_mm;
+        cur_tilt_rad = motion.tilt_cur_rad;
+        if (aligned.inlier_fraction < 0.6)
+          degraded.push_back("photometric inliers " + std::to_string(static_cast<int>(100 * aligned.inlier_fraction)) +
+                             " %");
+      } else {
+        degraded.push_back("photometric refinement rejected (correction " + std::to_string(correction_px) + " px)");
+      }
+    } else {
+      degraded.push_back("photometric refinement failed");
+    }
+  }
+
+  // 3. Status.
+  if (result.num_inliers < options.ok_inliers)
+    degraded.push_back("few inliers (" + std::to_string(result.num_inliers) + " < " +
+                       std::to_string(options.ok_inliers) + ")");
+  if (result.residual_mm > options.max_ok_residual_px * mm_per_px)
+    degraded.push_back("high residual (" + std::to_string(result.residual_mm / mm_per_px) + " px)");
+  const double coverage = InlierCoverage(matches, fit.inliers);
+  if (coverage < options.min_ok_textured_fraction)
+    degraded.push_back("inliers cover " + std::to_string(static_cast<int>(100 * coverage)) +
+                       " % of the view (occluded or textureless)");
+  result.status = degraded.empty() ? TrackStatus::kOk : TrackStatus::kDegraded;
+  for (std::size_t i = 0; i < degraded.size(); ++i) result.reason += (i ? "; " : "") + degraded[i];
+
+  // 4. Motion since the previous non-lost frame, velocity prior, keyframe switch.
+  result.T_prev_cur = T_key_prev.inverse() * T_key_cur;
+  result.T_key_cur = T_key_cur;
+  result.floor_distance_mm = cur_floor_distance_mm;
+  {
+    // Online normal: the calibrated one turned by the estimated tilt of the virtual camera.
+    const Eigen::Matrix3d& R = camera.R_optical_floor();
+    const Eigen::Matrix3d G = detail::TiltHomography(cur_tilt_rad);
+    // Virtual camera axes in the optical frame: x = floor X, y = -floor Y, z = -floor Z (down).
+    Eigen::Matrix3d R_optical_virtual;
+    R_optical_virtual << R.col(0), -R.col(1), -R.col(2);
+    result.floor_normal_cam = (R_optical_virtual * G.transpose() * Eigen::Vector3d(0, 0, 1)).normalized();
+  }
+  last_step = result.T_prev_cur;
+  last_step_dt_s = dt_s;
+  prev_t_ns = t_ns;
+  prev_floor_distance_mm = cur_floor_distance_mm;
+  prev_tilt_rad = cur_tilt_rad;
+  lost_frames = 0;
+  const double overlap = Overlap(T_key_cur);
+  const bool few_inliers =
+      result.num_inliers < options.keyframe_min_inlier_fraction * static_cast<double>(key_features.size());
+  if (overlap < options.keyframe_min_overlap || few_inliers) {
+    MakeKeyframe(rectified, cur_floor_distance_mm, cur_tilt_rad);
+    result.keyframe_changed = true;
+  } else {
+    T_key_prev = T_key_cur;
+  }
+  return result;
+}
+
+}  // namespace optix
