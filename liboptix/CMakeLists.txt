@@ -10,6 +10,7 @@ add_library(optix_core STATIC
   src/trajectory_metrics.cpp
   src/trajectory_io.cpp
   src/optotrak.cpp
+  src/guidance.cpp
 )
 add_library(optix::optix_core ALIAS optix_core)
 target_include_directories(optix_core PUBLIC
@@ -27,10 +28,21 @@ add_library(optix STATIC
   src/detail/photometric_aligner.cpp
   src/detail/planar_motion.cpp
   src/calibration_file.cpp
+  src/calibrator_common.cpp
+  src/calibrator_intrinsics.cpp
+  src/calibrator_scale.cpp
+  src/calibrator_floor.cpp
+  src/calibrator_lines.cpp
   src/detail/mini_yaml.cpp
   src/frame_source.cpp
   src/frame_mailbox.cpp
   src/events.cpp
+  src/tracker.cpp
+  src/detail/base64.cpp
+  src/pose_graph.cpp
+  src/keyframe_map.cpp
+  src/points_file.cpp
+  src/loop_closer.cpp
 )
 add_library(optix::optix ALIAS optix)
 target_include_directories(optix PUBLIC
