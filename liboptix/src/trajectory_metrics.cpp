@@ -325,6 +325,8 @@ TrajectoryEvaluation EvaluateTrajectory(const Association& association, const st
     e.translation_error_mm = (est[i].translation_mm() - truth[i].translation_mm()).norm();
     e.displacement_error_mm = est[i].translation_mm().norm() - truth[i].translation_mm().norm();
     e.rotation_error_deg = RadToDeg(WrapAngleRad(est[i].yaw_rad() - truth[i].yaw_rad()));
+    e.T_start_base_truth = truth[i];
+    e.T_start_base_estimate = est[i];
     translation_errors.push_back(e.translation_error_mm);
     displacement_errors.push_back(e.displacement_error_mm);
     rotation_errors.push_back(e.rotation_error_deg);

@@ -118,6 +118,8 @@ struct SampleError {
   double displacement_error_mm = 0.0;     ///< signed d_estimate - d_truth, d = |t| from the start (thesis eq. 52,
                                           ///< Fig. 51: positive = overestimated displacement)
   double rotation_error_deg = 0.0;        ///< signed wrap(yaw_estimate - yaw_truth) (Fig. 52)
+  SE2 T_start_base_truth;                 ///< truth pose as compared (after start alignment)
+  SE2 T_start_base_estimate;              ///< estimate pose as compared (after start alignment and resets)
 };
 
 /// Relative pose error for one segment length.
