@@ -1,1 +1,2 @@
 # Thin command-line tools: each parses flags into the library's Options and calls one function.
+add_subdirectory(optix-eval)
