@@ -1,2 +1,3 @@
 # Thin command-line tools: each parses flags into the library's Options and calls one function.
+add_subdirectory(optix-track)
 add_subdirectory(optix-eval)

@@ -1,0 +1,106 @@
+// optix-track: track the C-arm base from a floor camera or a recording; see --help and the README.
+#include "track_app.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <map>
+#include <string>
+
+int main(int argc, char** argv) {
+  using optix::track::TrackAppOptions;
+  TrackAppOptions options;
+  CLI::App app{
+      "optix-track: tracks the wheeled base of a mobile C-arm from one floor-facing camera. Writes one pose per\n"
+      "frame (x, y in mm and yaw in degrees of the base, relative to where tracking started), the tracking\n"
+      "status and mode, and the guidance to the active saved position.\n\n"
+      "SOURCE: a video file; an image sequence as a printf pattern (frames/frame_%06d.png) or a directory of\n"
+      "images (sorted by name); v4l2:N or /dev/videoN; aravis: (first GenICam camera) or aravis:DEVICE_ID.\n"
+      "Files are processed frame by frame; cameras use a latest-frame policy (frames are dropped, never queued).\n\n"
+      "Commands (--events FILE: 'FRAME COMMAND [NAME]' lines; --commands -: 'COMMAND [NAME]' lines on stdin):\n"
+      "  save NAME, target NAME, untarget, delete NAME, reset, quit.  '#' starts a comment.\n\n"
+      "Exit codes: 0 done (end of input, quit, SIGINT/SIGTERM); 1 internal error; 2 bad arguments;\n"
+      "  3 unreadable input, events or points file; 4 bad calibration (or image size mismatch);\n"
+      "  5 camera failure; 6 output, stats, points or render file not writable.",
+      "optix-track"};
+  app.set_version_flag("--version", std::string("optix-track ") + OPTIX_TRACK_VERSION);
+  app.get_formatter()->column_width(30);
+
+  app.add_option("--calib", options.calib_path, "Calibration file (OpenCV YAML with the floor keys)")->required();
+  app.add_option("--input", options.input, "SOURCE: video, image pattern or directory, v4l2:N, aravis:[ID]")
+      ->required();
+  app.add_option("--output", options.output_path, "Output file (default: stdout)");
+  std::map<std::string, optix::track::OutputFormat> formats{{"csv", optix::track::OutputFormat::kCsv},
+                                                             {"tum", optix::track::OutputFormat::kTum},
+                                                             {"jsonl", optix::track::OutputFormat::kJsonl}};
+  app.add_option("--format", options.format,
+                 "csv (header, columns frame,t_s,x_mm,y_mm,yaw_deg,status,mode,inliers,target,...), tum (TUM "
+                 "RGB-D 't tx ty tz qx qy qz qw', metres, for evo) or jsonl (one JSON object per frame)")
+      ->transform(CLI::CheckedTransformer(formats, CLI::ignore_case))
+      ->default_str("csv");
+  app.add_option("--events", options.events_path, "Offline commands: 'FRAME COMMAND [NAME]' lines");
+  std::string commands;
+  app.add_option("--commands", commands, "'-': read live commands ('COMMAND [NAME]' lines) from stdin")
+      ->check(CLI::IsMember({"-"}));
+  app.add_option("--points", options.points_path,
+                 "Saved-positions file: reloaded at start, rewritten atomically after every change");
+  app.add_option("--stats", options.stats_path,
+                 "Write JSON statistics: frames in/processed/dropped/lost, tracking ms (median, p99), fps, "
+                 "latency, peak memory");
+  std::map<std::string, optix::TrackerMode> modes{{"optix", optix::TrackerMode::kOptix},
+                                                 {"thesis", optix::TrackerMode::kThesis}};
+  app.add_option("--mode", options.mode, "optix (default: rectified, keyframes, refinement) or thesis (baseline)")
+      ->transform(CLI::CheckedTransformer(modes, CLI::ignore_case))
+      ->default_str("optix");
+  app.add_option("--fps", options.capture.fps,
+                 "Files: frame rate for timestamps (default: the video's own, 30 for images). Cameras: requested "
+                 "frame rate")
+      ->check(CLI::Range(0.0, 10000.0));
+  app.add_flag("--display", options.display,
+               "Live guidance window; keys: s save, 1-9 target, u untarget, r reset, q quit");
+  app.add_option("--render", options.render_path,
+                 "Write the guidance view beside the camera frame to a video (.avi, .mp4) or PNG pattern "
+                 "(view_%06d.png)");
+  app.add_flag("--quiet", options.quiet, "No progress bar or informational messages (warnings and errors stay)");
+
+  auto* camera = app.add_option_group("Camera", "Live sources (v4l2, aravis)");
+  camera->add_option("--exposure-us", options.capture.exposure_us, "Exposure time, us (0: camera setting)")
+      ->check(CLI::NonNegativeNumber);
+  camera->add_option("--gain-db", options.capture.gain_db, "Gain, dB (negative: camera setting)");
+  camera->add_option("--width", options.capture.width, "Requested image width, px (0: camera setting)")
+      ->check(CLI::NonNegativeNumber);
+  camera->add_option("--height", options.capture.height, "Requested image height, px (0: camera setting)")
+      ->check(CLI::NonNegativeNumber);
+  camera->add_option("--buffers", options.capture.v4l2_buffer_count, "V4L2 driver buffers (small = low latency)")
+      ->check(CLI::Range(1, 32));
+  camera->add_option("--timeout-ms", options.capture.timeout_ms, "Wait for one camera frame before a warning, ms")
+      ->check(CLI::Range(1, 600000));
+
+  auto* run = app.add_option_group("Run", "Limits and testing aids");
+  run->add_option("--duration", options.duration_s, "Stop after this many seconds (0: no limit)")
+      ->check(CLI::NonNegativeNumber);
+  run->add_option("--max-frames", options.max_frames, "Stop after this many processed frames (0: no limit)")
+      ->check(CLI::NonNegativeNumber);
+  run->add_option("--slow-ms", options.slow_ms, "Spend this long extra per frame (simulates a slow tracker), ms")
+      ->check(CLI::NonNegativeNumber);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "optix-track: error: %s (see --help)\n", e.what());
+    return optix::track::kExitBadArguments;
+  }
+  options.commands_from_stdin = commands == "-";
+  try {
+    return optix::track::RunTrack(options);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "optix-track: internal error: %s\n", e.what());
+    return optix::track::kExitInternal;
+  }
+}

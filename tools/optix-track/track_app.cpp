@@ -1,0 +1,479 @@
+#include "track_app.hpp"
+
+#include "guidance_view.hpp"
+#include "output_writer.hpp"
+
+#include "optix/calibration_file.hpp"
+#include "optix/events.hpp"
+#include "optix/frame_mailbox.hpp"
+#include "optix/tracker.hpp"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/highgui.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <pthread.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace optix::track {
+namespace {
+
+void Error(const std::string& message) { std::fprintf(stderr, "optix-track: error: %s\n", message.c_str()); }
+void Warn(const std::string& message) { std::fprintf(stderr, "optix-track: warning: %s\n", message.c_str()); }
+void Info(bool quiet, const std::string& message) {
+  if (!quiet) std::fprintf(stderr, "optix-track: %s\n", message.c_str());
+}
+
+// SIGINT / SIGTERM: blocked in every thread and received by one waiting thread, which asks the main loop to
+// stop and interrupts a blocking camera read.
+class SignalWatcher {
+ public:
+  SignalWatcher() {
+    sigemptyset(&set_);
+    sigaddset(&set_, SIGINT);
+    sigaddset(&set_, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &set_, &old_set_);
+    thread_ = std::thread([this] {
+      int signal_number = 0;
+      while (sigwait(&set_, &signal_number) == 0) {
+        if (finished_.load()) return;
+        stop_.store(true);
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (source_) source_->Interrupt();
+      }
+    });
+  }
+  ~SignalWatcher() {
+    finished_.store(true);
+    pthread_kill(thread_.native_handle(), SIGTERM);
+    thread_.join();
+    // Signals that arrived after the stop are discarded by the pending sigwait above; restore the old mask.
+    pthread_sigmask(SIG_SETMASK, &old_set_, nullptr);
+  }
+  void set_source(FrameSource* source) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    source_ = source;
+  }
+  bool stop_requested() const { return stop_.load(); }
+
+ private:
+  sigset_t set_;
+  sigset_t old_set_;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> finished_{false};
+  std::mutex mutex_;
+  FrameSource* source_ = nullptr;
+  std::thread thread_;
+};
+
+// Live commands from stdin, read by a detached thread (a blocking read cannot be interrupted portably), handed
+// over through this shared inbox so the thread never touches the tracker.
+struct CommandInbox {
+  std::mutex mutex;
+  std::vector<Command> commands;
+  std::vector<std::string> errors;
+};
+
+void ReadCommands(std::shared_ptr<CommandInbox> inbox) {
+  std::string line;
+  int line_number = 0;
+  while (std::getline(std::cin, line)) {
+    ++line_number;
+    Command command;
+    std::string error;
+    const int parsed = ParseCommandLine(line, &command, &error);
+    std::lock_guard<std::mutex> lock(inbox->mutex);
+    if (parsed > 0) {
+      inbox->commands.push_back(command);
+    } else if (parsed < 0) {
+      inbox->errors.push_back("commands:" + std::to_string(line_number) + ": " + error);
+    }
+  }
+}
+
+double Percentile(std::vector<double> values, double fraction) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const std::size_t index =
+      std::min(values.size() - 1, static_cast<std::size_t>(fraction * static_cast<double>(values.size() - 1) + 0.5));
+  return values[index];
+}
+
+std::string FormatPattern(const std::string& pattern, long long index) {
+  char text[4096];
+  std::snprintf(text, sizeof(text), pattern.c_str(), index);
+  return text;
+}
+
+// Writes the --render video or PNG sequence.
+class RenderWriter {
+ public:
+  explicit RenderWriter(std::string path, double fps) : path_(std::move(path)), fps_(fps > 0.0 ? fps : 30.0) {}
+  bool Write(const cv::Mat& image, std::string* error) {
+    if (path_.find('%') != std::string::npos) {
+      std::string pattern = path_;
+      const std::size_t at = pattern.find('%');
+      const std::size_t conv = pattern.find_first_of("diu", at);
+      if (conv != std::string::npos && pattern[conv - 1] != 'l') pattern.insert(conv, "ll");
+      const std::string file = FormatPattern(pattern, count_);
+      if (!cv::imwrite(file, image)) {
+        *error = file + ": cannot write render image";
+        return false;
+      }
+    } else {
+      if (!writer_.isOpened()) {
+        const std::string ext = std::filesystem::path(path_).extension().string();
+        const int fourcc = ext == ".mp4" || ext == ".m4v" ? cv::VideoWriter::fourcc('m', 'p', '4', 'v')
+                                                          : cv::VideoWriter::fourcc('M', 'J', 'P', 'G');
+        if (!writer_.open(path_, cv::CAP_FFMPEG, fourcc, fps_, image.size(), true)) {
+          *error = path_ + ": cannot open render video for writing (use .avi, .mp4 or a PNG pattern like view_%06d.png)";
+          return false;
+        }
+        size_ = image.size();
+      }
+      if (image.size() != size_) {
+        cv::Mat resized;
+        cv::resize(image, resized, size_);
+        writer_.write(resized);
+      } else {
+        writer_.write(image);
+      }
+    }
+    ++count_;
+    return true;
+  }
+
+ private:
+  std::string path_;
+  double fps_;
+  cv::VideoWriter writer_;
+  cv::Size size_;
+  long long count_ = 0;
+};
+
+class Progress {
+ public:
+  Progress(bool enabled, std::int64_t total) : enabled_(enabled), total_(total) {}
+  void Update(std::int64_t done, double elapsed_s) {
+    if (!enabled_ || elapsed_s - last_s_ < 0.25) return;
+    last_s_ = elapsed_s;
+    const double rate = elapsed_s > 0.0 ? static_cast<double>(done) / elapsed_s : 0.0;
+    if (total_ > 0) {
+      const int width = 30;
+      const int filled = static_cast<int>(width * std::min<double>(1.0, static_cast<double>(done) / total_));
+      const double eta = rate > 0.0 ? static_cast<double>(total_ - done) / rate : 0.0;
+      std::fprintf(stderr, "\r[%s%s] %lld/%lld  %.1f fps  ETA %.0f s ", std::string(filled, '=').c_str(),
+                   std::string(width - filled, ' ').c_str(), static_cast<long long>(done),
+                   static_cast<long long>(total_), rate, eta);
+    } else {
+      std::fprintf(stderr, "\r%lld frames  %.1f fps ", static_cast<long long>(done), rate);
+    }
+    shown_ = true;
+  }
+  void Finish() {
+    if (shown_) std::fprintf(stderr, "\n");
+    shown_ = false;
+  }
+
+ private:
+  bool enabled_;
+  std::int64_t total_;
+  double last_s_ = -1.0;
+  bool shown_ = false;
+};
+
+bool IsLiveKind(SourceKind kind) { return kind == SourceKind::kV4l2 || kind == SourceKind::kAravis; }
+
+std::string NextFreeName(const std::vector<SavedPositionInfo>& saved) {
+  for (int n = static_cast<int>(saved.size()) + 1;; ++n) {
+    const std::string name = "P" + std::to_string(n);
+    if (std::none_of(saved.begin(), saved.end(), [&name](const SavedPositionInfo& s) { return s.name == name; })) {
+      return name;
+    }
+  }
+}
+
+void ReportOutcomes(const std::vector<CommandOutcome>& outcomes, std::int64_t frame, bool quiet) {
+  for (const CommandOutcome& outcome : outcomes) {
+    const std::string where = frame >= 0 ? "frame " + std::to_string(frame) + ": " : std::string("end: ");
+    if (outcome.ok) {
+      Info(quiet, where + outcome.message);
+    } else {
+      Warn(where + std::string(CommandName(outcome.command.type)) + " failed: " + outcome.message);
+    }
+  }
+}
+
+}  // namespace
+
+int RunTrack(const TrackAppOptions& options) {
+  SignalWatcher signals;
+
+  // ---- Calibration ----
+  CameraCalibration calibration;
+  try {
+    calibration = LoadCalibrationFile(options.calib_path);
+  } catch (const std::exception& e) {
+    Error(e.what());
+    return kExitBadCalibration;
+  }
+
+  // ---- Events ----
+  EventSchedule schedule;
+  if (!options.events_path.empty()) {
+    std::vector<ScheduledCommand> events;
+    std::string error;
+    if (!LoadEventsFile(options.events_path, &events, &error)) {
+      Error(error);
+      return kExitInputError;
+    }
+    schedule = EventSchedule(std::move(events));
+  }
+
+  // ---- Tracker and saved positions ----
+  TrackerOptions tracker_options;
+  tracker_options.frame_tracker.mode = options.mode;
+  tracker_options.points_path = options.points_path;  // every change of the saved positions is written there
+  std::unique_ptr<Tracker> tracker;
+  try {
+    tracker = std::make_unique<Tracker>(calibration, tracker_options);
+  } catch (const std::invalid_argument& e) {
+    Error(options.calib_path + ": " + e.what());
+    return kExitBadCalibration;
+  }
+  if (!options.points_path.empty()) {
+    std::error_code ec;
+    std::string error;
+    if (std::filesystem::exists(options.points_path, ec)) {
+      if (!tracker->LoadPoints(options.points_path, &error)) {
+        Error(error);
+        return kExitInputError;
+      }
+      Info(options.quiet, "loaded " + std::to_string(tracker->saved_positions().size()) + " saved positions from " +
+                              options.points_path);
+    }
+    if (!tracker->SavePoints(options.points_path, &error)) {  // proves it is writable before tracking starts
+      Error(error);
+      return kExitOutputError;
+    }
+  }
+
+  // ---- Input ----
+  SourceSpec spec;
+  std::string error;
+  if (!ParseSourceSpec(options.input, &spec, &error)) {
+    Error(error);
+    return kExitInputError;
+  }
+  const bool live = IsLiveKind(spec.kind);
+  std::unique_ptr<FrameSource> source = OpenFrameSource(options.input, options.capture, &error);
+  if (!source) {
+    Error(error);
+    return live ? kExitCameraError : kExitInputError;
+  }
+  signals.set_source(source.get());
+
+  // ---- Output ----
+  std::FILE* out_file = stdout;
+  const bool to_stdout = options.output_path.empty() || options.output_path == "-";
+  if (!to_stdout) {
+    out_file = std::fopen(options.output_path.c_str(), "w");
+    if (!out_file) {
+      Error(options.output_path + ": cannot open output file for writing");
+      signals.set_source(nullptr);
+      return kExitOutputError;
+    }
+  }
+  AsyncLineWriter writer(out_file, !to_stdout);
+  const std::string header = FormatHeader(options.format);
+  if (!header.empty()) writer.Push(header);
+
+  std::shared_ptr<CommandInbox> inbox;
+  if (options.commands_from_stdin) {
+    inbox = std::make_shared<CommandInbox>();
+    std::thread(ReadCommands, inbox).detach();
+  }
+
+  std::unique_ptr<RenderWriter> render;
+  if (!options.render_path.empty()) render = std::make_unique<RenderWriter>(options.render_path, source->nominal_fps());
+  GuidanceViewOptions view_options;
+  view_options.position_tolerance_mm = tracker_options.loop_closer.guidance.position_tolerance_mm;
+  view_options.yaw_tolerance_deg = tracker_options.loop_closer.guidance.yaw_tolerance_deg;
+  const char* kWindow = "optix-track";
+  if (options.display) cv::namedWindow(kWindow, cv::WINDOW_AUTOSIZE);
+
+  Info(options.quiet, "tracking " + source->description() + " (" + TrackerModeName(options.mode) + " mode)");
+  Progress progress(!options.quiet && !live && isatty(STDERR_FILENO), source->frame_count());
+
+  // ---- Main loop ----
+  std::vector<double> processing_ms, latency_ms;
+  std::int64_t frames_in = 0, processed = 0, lost = 0, degraded = 0;
+  TimestampNs first_t_ns = 0;
+  int consecutive_timeouts = 0;
+  int exit_code = kExitOk;
+  bool quit = false;
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed_s = [&start] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  std::vector<Command> due;
+
+  while (!quit && !signals.stop_requested()) {
+    if (options.duration_s > 0.0 && elapsed_s() >= options.duration_s) break;
+    if (options.max_frames > 0 && processed >= options.max_frames) break;
+    Frame frame;
+    const FrameStatus status = source->Next(&frame, &error);
+    if (status == FrameStatus::kEndOfStream) break;
+    if (status == FrameStatus::kTimeout) {
+      if (++consecutive_timeouts >= 5) {
+        Error(error + " (5 times in a row; giving up)");
+        exit_code = kExitCameraError;
+        break;
+      }
+      Warn(error + "; still waiting");
+      continue;
+    }
+    if (status == FrameStatus::kError) {
+      Error(error);
+      exit_code = live ? kExitCameraError : kExitInputError;
+      break;
+    }
+    consecutive_timeouts = 0;
+    ++frames_in;
+    if (frame.grey.cols != calibration.image_width || frame.grey.rows != calibration.image_height) {
+      Error(options.calib_path + ": calibration is for " + std::to_string(calibration.image_width) + "x" +
+            std::to_string(calibration.image_height) + " images but " + source->description() + " delivers " +
+            std::to_string(frame.grey.cols) + "x" + std::to_string(frame.grey.rows));
+      exit_code = kExitBadCalibration;
+      break;
+    }
+    if (processed == 0) first_t_ns = frame.t_ns;
+
+    // Commands: scheduled events for this frame, then live ones, all applied before the frame is tracked.
+    due.clear();
+    schedule.TakeDue(frame.index, &due);
+    if (inbox) {
+      std::lock_guard<std::mutex> lock(inbox->mutex);
+      due.insert(due.end(), inbox->commands.begin(), inbox->commands.end());
+      inbox->commands.clear();
+      for (const std::string& message : inbox->errors) Warn(message);
+      inbox->errors.clear();
+    }
+    for (const Command& command : due) tracker->Submit(command);
+
+    const TrackerResult result = tracker->Process(frame);
+    const TimestampNs done_ns = SteadyNowNs();
+    ReportOutcomes(result.commands, frame.index, options.quiet);
+    ++processed;
+    if (result.status == TrackStatus::kLost) ++lost;
+    if (result.status == TrackStatus::kDegraded) ++degraded;
+    processing_ms.push_back(result.processing_ms);
+    if (frame.arrival_ns > 0) latency_ms.push_back(static_cast<double>(done_ns - frame.arrival_ns) * 1e-6);
+    writer.Push(FormatResult(options.format, result, static_cast<double>(frame.t_ns - first_t_ns) * 1e-9));
+    if (result.quit_requested) quit = true;
+
+    if (options.display || render) {
+      const cv::Mat view = RenderGuidanceView(result, tracker->saved_positions(), view_options);
+      if (render) {
+        std::string render_error;
+        if (!render->Write(ComposeSideBySide(frame.grey, view), &render_error)) {
+          Error(render_error);
+          exit_code = kExitOutputError;
+          break;
+        }
+      }
+      if (options.display) {
+        cv::imshow(kWindow, ComposeSideBySide(frame.grey, view));
+        const int key = cv::waitKey(1);
+        if (key == 'q' || key == 27) {
+          quit = true;
+        } else if (key == 's') {
+          tracker->Save(NextFreeName(tracker->saved_positions()));
+        } else if (key >= '1' && key <= '9') {
+          const auto saved = tracker->saved_positions();
+          const std::size_t k = static_cast<std::size_t>(key - '1');
+          if (k < saved.size()) tracker->Target(saved[k].name);
+        } else if (key == 'u') {
+          tracker->Untarget();
+        } else if (key == 'r') {
+          tracker->Reset();
+        }
+      }
+    }
+    if (options.slow_ms > 0.0) {
+      std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long long>(options.slow_ms * 1000.0)));
+    }
+    progress.Update(processed, elapsed_s());
+  }
+  progress.Finish();
+  const double wall_s = elapsed_s();
+  signals.set_source(nullptr);
+  source->Interrupt();
+  if (options.display) cv::destroyWindow(kWindow);
+
+  // Events scheduled after the last frame (and live commands not yet applied) still take effect.
+  if (exit_code == kExitOk && !quit && !signals.stop_requested()) {
+    due.clear();
+    schedule.TakeDue(INT64_MAX, &due);
+    for (const Command& command : due) tracker->Submit(command);
+  }
+  ReportOutcomes(tracker->ApplyPendingCommands(), -1, options.quiet);
+
+  std::string write_error;
+  if (!writer.Finish(&write_error)) {
+    Error((to_stdout ? std::string("stdout") : options.output_path) + ": " + write_error);
+    if (exit_code == kExitOk) exit_code = kExitOutputError;
+  }
+
+  if (!options.stats_path.empty()) {
+    struct rusage usage {};
+    getrusage(RUSAGE_SELF, &usage);
+    nlohmann::json stats;
+    stats["input"] = source->description();
+    stats["mode"] = TrackerModeName(options.mode);
+    stats["live"] = live;
+    auto* latest = dynamic_cast<LatestFrameSource*>(source.get());
+    stats["frames_in"] = latest ? latest->frames_received() : frames_in;
+    stats["frames_processed"] = processed;
+    stats["frames_dropped"] = source->frames_dropped();
+    stats["frames_lost"] = lost;
+    stats["frames_degraded"] = degraded;
+    stats["tracking_ms_median"] = Percentile(processing_ms, 0.5);
+    stats["tracking_ms_p99"] = Percentile(processing_ms, 0.99);
+    stats["latency_ms_median"] = Percentile(latency_ms, 0.5);
+    stats["latency_ms_p99"] = Percentile(latency_ms, 0.99);
+    stats["end_to_end_fps"] = wall_s > 0.0 ? static_cast<double>(processed) / wall_s : 0.0;
+    stats["wall_s"] = wall_s;
+    stats["peak_memory_mb"] = static_cast<double>(usage.ru_maxrss) / 1024.0;
+    stats["output_lines_dropped"] = writer.lines_dropped();
+    std::ofstream file(options.stats_path);
+    file << stats.dump(2) << "\n";
+    file.close();
+    if (!file) {
+      Error(options.stats_path + ": cannot write stats file");
+      if (exit_code == kExitOk) exit_code = kExitOutputError;
+    }
+  }
+  Info(options.quiet, "processed " + std::to_string(processed) + " frames (" + std::to_string(lost) + " lost, " +
+                          std::to_string(source->frames_dropped()) + " dropped) in " +
+                          std::to_string(static_cast<int>(wall_s * 1000.0 + 0.5)) + " ms");
+  return exit_code;
+}
+
+}  // namespace optix::track
