@@ -47,20 +47,16 @@ int main(int argc, char** argv) {
   std::vector<std::string> conditions;
   std::vector<double> segments = eval.evaluation.rpe_segment_lengths_mm;
   bool no_align = false;
-  app.add_option("--truth", eval.truth_path, "Ground truth trajectory: CSV 'frame,t_s,x_mm,y_mm,yaw_deg,...' or TUM")
-      ->check(CLI::ExistingFile);
-  app.add_option("--estimate", eval.estimate_path, "Estimated trajectory (optix-track --output): CSV or TUM")
-      ->check(CLI::ExistingFile);
+  app.add_option("--truth", eval.truth_path, "Ground truth trajectory: CSV 'frame,t_s,x_mm,y_mm,yaw_deg,...' or TUM");
+  app.add_option("--estimate", eval.estimate_path, "Estimated trajectory (optix-track --output): CSV or TUM");
   app.add_option("--events", eval.events_path,
                  "Events file 'FRAME COMMAND [NAME]' (save/target/untarget/delete/reset/quit); saved positions "
-                 "give the repositioning errors")
-      ->check(CLI::ExistingFile);
+                 "give the repositioning errors");
   app.add_option("--report", eval.report_path, "Write report.json here ('-': stdout, the table goes to stderr)");
   app.add_option("--plot", eval.plot_dir,
                  "Write trajectory.svg, translation_error.svg and rotation_error.svg into this directory");
   app.add_option("--manifest", eval.manifest_path,
-                 "Simulator manifest with the run's conditions (default: manifest.json beside --truth, if any)")
-      ->check(CLI::ExistingFile);
+                 "Simulator manifest with the run's conditions (default: manifest.json beside --truth, if any)");
   app.add_option("--condition", conditions, "KEY=VALUE added to the report's conditions (repeatable; e.g. mode=thesis)");
   app.add_option("--segments", segments, "RPE segment lengths in mm of truth path")->delimiter(',')->capture_default_str();
   app.add_option("--return-radius-mm", eval.evaluation.reposition_radius_mm,
@@ -92,11 +88,9 @@ int main(int argc, char** argv) {
       ->add_option("--markers", optotrak.markers_path,
                    "CSV 'frame,t_s,m1_x_mm,m1_y_mm,m1_z_mm,m2_x_mm,...,m3_z_mm' (Optotrak coordinates; rows with a "
                    "missing marker are skipped)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   optotrak_cmd->add_option("--floor", optotrak.floor_path, "CSV 'x_mm,y_mm,z_mm' of digitized floor points (>= 3)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   optotrak_cmd->add_option("--output", optotrak.output_path, "Trajectory to write (CSV, or TUM with --tum)")
       ->required();
   optotrak_cmd->add_flag("--tum", optotrak.tum, "Write TUM 't tx ty tz qx qy qz qw' instead of CSV");
@@ -116,7 +110,7 @@ int main(int argc, char** argv) {
   CLI::App* table_cmd = app.add_subcommand(
       "table", "Print a markdown table of report.json files, the thesis's Table 10 and Fig. 50 figures beside.");
   table_cmd->footer(kExitCodes);
-  table_cmd->add_option("reports", table_reports, "report.json files")->required()->check(CLI::ExistingFile);
+  table_cmd->add_option("reports", table_reports, "report.json files")->required();
 
   try {
     app.parse(argc, argv);
