@@ -27,3 +27,7 @@ optix_add_test(test_calibration_file SOURCES test_calibration_file.cpp LIBS opti
 optix_add_test(test_atomic_file SOURCES test_atomic_file.cpp LIBS optix_core)
 optix_add_test(test_camera SOURCES test_camera.cpp LIBS optix)
 optix_add_test(test_rectifier SOURCES test_rectifier.cpp LIBS optix)
+optix_add_test(test_guidance SOURCES test_guidance.cpp LIBS optix_core)
+optix_add_test(test_pose_graph SOURCES test_pose_graph.cpp LIBS optix)
+optix_add_test(test_points_file SOURCES test_points_file.cpp LIBS optix)
+optix_add_test(test_keyframe_map SOURCES test_keyframe_map.cpp LIBS optix)
