@@ -210,6 +210,16 @@ TEST_CASE("optix-eval: a return to a saved point", "[optix_eval]") {
   REQUIRE(table.code == 0);
   CHECK(table.out.find("| thesis (Table 10, Fig. 50)") != std::string::npos);
   CHECK(table.out.find("6.00 ± 0.00") != std::string::npos);
+
+  // Two modes: one row each, and a per-mode summary over all runs.
+  REQUIRE(s.Eval("--truth " + s.Path("truth.csv") + " --estimate " + s.Path("truth.csv") + " --events " +
+                 s.Path("events.txt") + " --quiet --condition mode=perfect --report " + s.Path("perfect.json"))
+              .code == 0);
+  const Run both = s.Eval("table " + s.Path("report.json") + " " + s.Path("perfect.json"));
+  REQUIRE(both.code == 0);
+  CHECK(both.out.find("| perfect | 1 | 0.000 ± 0.000 (0.000) |") != std::string::npos);
+  CHECK(both.out.find("| - | 1 | 1.000 ± 0.000 (1.000) |") != std::string::npos);  // no mode condition
+  CHECK(s.Eval("table " + s.Path("events.txt")).code == 3);
 }
 
 TEST_CASE("optix-eval optotrak: markers of a known motion", "[optix_eval]") {

@@ -5,6 +5,7 @@
 
 #include "optix/trajectory_io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -414,6 +415,44 @@ void PrintMarkdownTable(const std::vector<json>& reports, const std::vector<std:
         << " | " << JsonFixed(r["max_translation_error_mm"], 2) << " | " << rpe(r, 500.0) << " | "
         << JsonFixed(r["final_rotation_error_deg"], 3) << " | " << JsonFixed(r["rotation_drift_pct"], 2) << " | "
         << reposition(r, "error_mm", 2) << " | " << reposition(r, "error_deg", 3) << " |\n";
+  }
+
+  // Per tracker mode over all runs: the form of the thesis's Table 10 (drift rates) and Fig. 50 (repositioning).
+  std::vector<std::string> modes;
+  for (const json& r : reports) {
+    const std::string mode = condition(r, "mode");
+    if (std::find(modes.begin(), modes.end(), mode) == modes.end()) modes.push_back(mode);
+  }
+  if (reports.size() < 2) return;
+  out << "\n| mode | runs | transl. drift [%] mean ± sd (max) | rot. drift [%] mean ± sd (max) "
+         "| reposition [mm] mean ± sd | reposition [deg] mean ± sd |\n";
+  out << "|---|---:|---:|---:|---:|---:|\n";
+  out << "| thesis (Table 10, Fig. 50) | - | ≤ " << Fixed(thesis.translation_envelope_pct, 2) << " | ≤ "
+      << Fixed(thesis.rotation_envelope_pct, 0) << " | 1.10 ± 0.07 | 0.17 ± 0.02 |\n";
+  for (const std::string& mode : modes) {
+    std::vector<double> drift, rot_drift, rep_mm, rep_deg;
+    std::size_t runs = 0;
+    for (const json& r : reports) {
+      if (condition(r, "mode") != mode) continue;
+      ++runs;
+      if (r["translation_drift_pct"].is_number()) drift.push_back(r["translation_drift_pct"].get<double>());
+      if (r["rotation_drift_pct"].is_number()) rot_drift.push_back(r["rotation_drift_pct"].get<double>());
+      if (r.contains("repositioning")) {
+        for (const json& e : r["repositioning"]) {
+          rep_mm.push_back(e["error_mm"].get<double>());
+          rep_deg.push_back(e["error_deg"].get<double>());
+        }
+      }
+    }
+    auto summary = [](const std::vector<double>& v, int decimals, bool with_max) -> std::string {
+      if (v.empty()) return "-";
+      const optix::ErrorStats s = optix::ComputeErrorStats(v);
+      std::string text = Fixed(s.mean, decimals) + " ± " + Fixed(s.sd, decimals);
+      if (with_max) text += " (" + Fixed(s.max, decimals) + ")";
+      return text;
+    };
+    out << "| " << mode << " | " << runs << " | " << summary(drift, 3, true) << " | " << summary(rot_drift, 2, true)
+        << " | " << summary(rep_mm, 2, false) << " | " << summary(rep_deg, 3, false) << " |\n";
   }
 }
 
