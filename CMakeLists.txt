@@ -45,3 +45,6 @@ endif()
 if(OPTIX_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# Install rules, exported CMake package and pkg-config file (after every target exists).
+include(OptixInstall)

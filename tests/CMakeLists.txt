@@ -27,6 +27,11 @@ optix_add_test(test_calibration_file SOURCES test_calibration_file.cpp LIBS opti
 optix_add_test(test_atomic_file SOURCES test_atomic_file.cpp LIBS optix_core)
 optix_add_test(test_camera SOURCES test_camera.cpp LIBS optix)
 optix_add_test(test_rectifier SOURCES test_rectifier.cpp LIBS optix)
+
+# Installs this build into a temporary prefix and builds examples/ against it (CMake package and pkg-config).
+add_test(NAME install_test
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${CMAKE_COMMAND})
+set_tests_properties(install_test PROPERTIES TIMEOUT 900 LABELS install)
 optix_add_test(test_guidance SOURCES test_guidance.cpp LIBS optix_core)
 optix_add_test(test_pose_graph SOURCES test_pose_graph.cpp LIBS optix)
 optix_add_test(test_points_file SOURCES test_points_file.cpp LIBS optix)
