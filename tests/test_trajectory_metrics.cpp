@@ -260,3 +260,50 @@ TEST_CASE("Invalid options and empty associations are refused", "[trajectory_met
   CHECK_THROWS_AS(Evaluate(truth, truth, {}, options), std::invalid_argument);
   CHECK_THROWS_AS(Evaluate(truth, {Sample(5, 0, 0, 0)}), std::invalid_argument);
 }
+
+TEST_CASE("Metrics do not depend on where each trajectory's world frame is (100 seeded cases)", "[trajectory_metrics]") {
+  std::mt19937 rng(20260101);
+  std::normal_distribution<double> step(0.0, 8.0), noise(0.0, 0.3);
+  std::uniform_real_distribution<double> offset(-2000.0, 2000.0), angle(-optix::kPi, optix::kPi);
+  for (int trial = 0; trial < 100; ++trial) {
+    std::vector<TrajectorySample> truth, estimate, moved;
+    SE2 pose;
+    const SE2 T_other_world(offset(rng), offset(rng), angle(rng));
+    for (int i = 0; i < 80; ++i) {
+      pose = pose * SE2(std::abs(step(rng)), step(rng), optix::DegToRad(step(rng) * 0.3));
+      truth.push_back({i, 0.0, pose});
+      const SE2 noisy = pose * SE2(noise(rng), noise(rng), optix::DegToRad(noise(rng)));
+      estimate.push_back({i, 0.0, noisy});
+      moved.push_back({i, 0.0, T_other_world * noisy});
+    }
+    const std::vector<TrajectoryEvent> events = {{0, "save", "S"}};
+    const auto a = Evaluate(truth, estimate, events);
+    const auto b = Evaluate(truth, moved, events);
+    REQUIRE(a.samples.size() == b.samples.size());
+    CHECK(b.final_translation_error_mm == Approx(a.final_translation_error_mm).margin(1e-6));
+    CHECK(b.max_rotation_error_deg == Approx(a.max_rotation_error_deg).margin(1e-9));
+    CHECK(b.translation_error_mm.rms == Approx(a.translation_error_mm.rms).margin(1e-6));
+    for (std::size_t k = 0; k < a.rpe.size(); ++k) {
+      CHECK(b.rpe[k].translation_pct.n == a.rpe[k].translation_pct.n);
+      if (a.rpe[k].translation_pct.n > 0) {
+        CHECK(b.rpe[k].translation_pct.mean == Approx(a.rpe[k].translation_pct.mean).margin(1e-9));
+      }
+    }
+    // Evaluating the truth against itself gives zero everywhere.
+    const auto self = Evaluate(truth, truth);
+    CHECK(self.max_translation_error_mm == Approx(0.0).margin(1e-9));
+    CHECK(self.max_rotation_error_deg == Approx(0.0).margin(1e-9));
+  }
+}
+
+TEST_CASE("Association by time gives each truth sample to the nearest estimate only", "[trajectory_metrics]") {
+  std::vector<TrajectorySample> truth = {Sample(0, 0, 0, 0), Sample(1, 10, 0, 0)};  // t = 0, 0.1
+  std::vector<TrajectorySample> estimate = {Sample(0, 0, 0, 0), Sample(1, 1, 0, 0)};
+  estimate[0].t_s = 0.004;
+  estimate[1].t_s = 0.001;  // nearer to truth 0 than estimate 0 is
+  const Association a = optix::AssociateByTime(truth, estimate, 0.01);
+  REQUIRE(a.pairs.size() == 1);
+  CHECK(a.pairs[0].T_world_base_estimate.x_mm() == 1.0);
+  CHECK(a.estimate_unmatched == 1);
+  CHECK(a.truth_unmatched == 1);
+}
