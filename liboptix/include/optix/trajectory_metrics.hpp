@@ -178,7 +178,7 @@ struct TrajectoryEvaluation {
 };
 
 /// Evaluates an association (see AssociateByFrame). `events` may be empty; `save NAME` events define saved
-/// positions at the truth pose of that frame (the last associated frame at or before it), `target NAME` /
+/// positions at the truth pose of that frame (the first evaluated frame at or after it), `target NAME` /
 /// `untarget` mark returns as targeted, `delete NAME` forgets a position, and `reset` (the tracker restarts at
 /// the origin) re-anchors the estimate onto the truth at that frame so drift is measured since the reset.
 /// Throws std::invalid_argument when options are invalid or the association is empty.
