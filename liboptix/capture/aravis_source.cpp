@@ -41,6 +41,10 @@ struct AravisSource::Impl {
   double fps = 0.0;
   std::string pixel_format;  // "Mono8", "Mono12", "Mono16"
   std::string opened_id;
+  guint payload = 0;
+  // Aravis 0.8 leaves a buffer's received size at 0 when a custom fake-camera fill pattern wrote it; the whole
+  // allocated payload is valid then.
+  bool custom_fake_fill = false;
 
   static void FillPattern(ArvBuffer* buffer, void* data, guint32 /*exposure_us*/, guint32 /*gain*/,
                           ArvPixelFormat pixel_format) {
@@ -49,6 +53,7 @@ struct AravisSource::Impl {
     size_t size = 0;
     // The fake camera hands its own buffer to the pattern callback to be written.
     auto* pixels = static_cast<unsigned char*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
+    if (size == 0) size = self->payload;  // not yet received: the allocated payload
     const int width = arv_buffer_get_image_width(buffer);
     const int height = arv_buffer_get_image_height(buffer);
     if (!pixels || width <= 0 || height <= 0 || size < static_cast<size_t>(width) * static_cast<size_t>(height)) {
@@ -79,7 +84,8 @@ AravisSource::AravisSource(std::string device_id, const CaptureOptions& options)
 AravisSource::~AravisSource() { impl_->Release(); }
 
 std::string AravisSource::description() const {
-  const std::string& id = impl_->opened_id.empty() ? impl_->device_id : impl_->opened_id;
+  // The requested id names the camera as the user wrote it; the first-found camera is named by its device id.
+  const std::string& id = impl_->device_id.empty() ? impl_->opened_id : impl_->device_id;
   return "aravis camera " + (id.empty() ? std::string("(first found)") : id);
 }
 
@@ -150,16 +156,18 @@ bool AravisSource::Open(std::string* error) {
   arv_camera_set_acquisition_mode(impl.camera, ARV_ACQUISITION_MODE_CONTINUOUS, &gerror);
   if (gerror) return fail("cannot select continuous acquisition", &gerror);
 
-  if (impl.opened_id.rfind("Fake_", 0) == 0 && impl.options.aravis_fake_fill) {
+  if (impl.options.aravis_fake_fill) {
     ArvDevice* device = arv_camera_get_device(impl.camera);
     if (ARV_IS_FAKE_DEVICE(device)) {
       arv_fake_camera_set_fill_pattern(arv_fake_device_get_fake_camera(ARV_FAKE_DEVICE(device)), &Impl::FillPattern,
                                        &impl);
+      impl.custom_fake_fill = true;
     }
   }
 
   const guint payload = arv_camera_get_payload(impl.camera, &gerror);
   if (gerror) return fail("cannot read the payload size", &gerror);
+  impl.payload = payload;
   impl.stream = arv_camera_create_stream(impl.camera, nullptr, nullptr, &gerror);
   if (!impl.stream) return fail("cannot create the stream", &gerror);
   for (int i = 0; i < opt.aravis_buffer_count; ++i) arv_stream_push_buffer(impl.stream, arv_buffer_new(payload, nullptr));
@@ -206,6 +214,7 @@ FrameStatus AravisSource::Next(Frame* frame, std::string* error) {
     const ArvPixelFormat format = arv_buffer_get_image_pixel_format(buffer);
     size_t size = 0;
     const void* data = arv_buffer_get_image_data(buffer, &size);
+    if (impl.custom_fake_fill && size == 0) size = impl.payload;
     const int depth = format == ARV_PIXEL_FORMAT_MONO_8 ? CV_8U
                       : (format == ARV_PIXEL_FORMAT_MONO_16 || format == ARV_PIXEL_FORMAT_MONO_12) ? CV_16U
                                                                                                    : -1;
