@@ -409,3 +409,13 @@ TEST_CASE("ROS camera_info errors name the file and the key", "[calibration_file
              Catch::StartsWith(path + ": line 3") && Catch::Contains("unterminated"));
   CHECK_THAT(RosLoadError(dir, "image_width: 1288\nimage_width: 1288\n"), Catch::Contains("duplicate key"));
 }
+
+TEST_CASE("The committed thesis calibrations load", "[calibration_file][testdata]") {
+  const CameraCalibration calib = optix::LoadCalibrationFile(std::string(OPTIX_TESTDATA_DIR) + "/thesis_calib.yaml");
+  CheckSameCalibration(calib, ThesisCalibration());
+  const CameraCalibration lambda =
+      optix::LoadCalibrationFile(std::string(OPTIX_TESTDATA_DIR) + "/thesis_calib_lambda.yaml");
+  CHECK(lambda.floor_distance_mm == Approx(0.137 * std::sqrt(722.473 * 724.568)));
+  CHECK(lambda.floor_distance_mm == Approx(99.1).margin(0.05));
+  CHECK((lambda.camera_matrix - calib.camera_matrix).norm() == 0.0);
+}
