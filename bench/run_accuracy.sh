@@ -146,7 +146,8 @@ for trajectory in $TRAJECTORIES; do
         track_s=$((SECONDS - t0))
         if ! "$EVAL" --truth "$run/groundtruth.csv" --estimate "$run/$mode/poses.csv" "${events_args[@]+"${events_args[@]}"}" \
             --manifest "$sim/manifest.json" --report "$run/$mode/report.json" --plot "$run/$mode/plots" \
-            --condition "mode=$mode" --condition "run=$name/$mode" >"$run/$mode/eval.txt" 2>"$run/$mode/eval.log"; then
+            --condition "mode=$mode" --condition "run=$name/$mode" \
+            --condition "trajectory=$trajectory" --condition "texture=$texture" --condition "disturbances=$disturbance" >"$run/$mode/eval.txt" 2>"$run/$mode/eval.log"; then
           echo "[$name/$mode] optix-eval failed: $(tail -n 1 "$run/$mode/eval.log")" >&2
           FAILED+=("$name/$mode (optix-eval)")
           continue
