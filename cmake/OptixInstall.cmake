@@ -25,6 +25,9 @@ else()
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/liboptix/include/optix DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
           FILES_MATCHING PATTERN "*.hpp" PATTERN "*.h" PATTERN "sim" EXCLUDE)
 endif()
+# The generated version header (liboptix/CMakeLists.txt, from cmake/version.hpp.in).
+install(FILES ${PROJECT_BINARY_DIR}/generated/include/optix/version.hpp
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/optix)
 install(EXPORT optixTargets NAMESPACE optix:: DESTINATION ${OPTIX_INSTALL_CMAKEDIR})
 
 # (Each tool's own CMakeLists.txt installs it into ${CMAKE_INSTALL_BINDIR}.)

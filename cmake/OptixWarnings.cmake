@@ -1,6 +1,7 @@
 # optix_set_warnings(target): our warning set; -Werror when OPTIX_WERROR is on (CI).
 function(optix_set_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow=local
+                         $<$<COMPILE_LANGUAGE:CXX>:-Wnon-virtual-dtor>)
   if(OPTIX_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

@@ -4,7 +4,12 @@
 #   optix_sim     floor simulator                                       (optix, OpenCV)
 #   optix_capture frame sources: files, V4L2, Aravis                    (optix; Aravis PRIVATE)
 
+# optix/version.hpp: OPTIX_VERSION_* macros from project(VERSION), generated into the build tree and installed.
+set(OPTIX_GENERATED_INCLUDE_DIR ${PROJECT_BINARY_DIR}/generated/include)
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version.hpp.in ${OPTIX_GENERATED_INCLUDE_DIR}/optix/version.hpp @ONLY)
+
 add_library(optix_core STATIC
+  src/version.cpp
   src/pose_accumulator.cpp
   src/atomic_file.cpp
   src/trajectory_metrics.cpp
@@ -15,6 +20,7 @@ add_library(optix_core STATIC
 add_library(optix::optix_core ALIAS optix_core)
 target_include_directories(optix_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${OPTIX_GENERATED_INCLUDE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(optix_core PUBLIC Eigen3::Eigen)
 target_compile_features(optix_core PUBLIC cxx_std_17)
@@ -43,6 +49,7 @@ add_library(optix STATIC
   src/keyframe_map.cpp
   src/points_file.cpp
   src/loop_closer.cpp
+  src/optix_c.cpp
 )
 add_library(optix::optix ALIAS optix)
 target_include_directories(optix PUBLIC

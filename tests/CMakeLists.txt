@@ -39,3 +39,16 @@ optix_add_test(test_points_file SOURCES test_points_file.cpp LIBS optix)
 optix_add_test(test_keyframe_map SOURCES test_keyframe_map.cpp LIBS optix)
 optix_add_test(test_events SOURCES test_events.cpp LIBS optix)
 optix_add_test(test_frame_source SOURCES test_frame_source.cpp LIBS optix_capture)
+
+# The C API from a C99 program (the scene is rendered by a small C++ helper), and a compile-only C90 check of
+# optix_c.h.
+add_executable(test_c_api test_c_api.c c_api_test_scene.cpp)
+set_target_properties(test_c_api PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_link_libraries(test_c_api PRIVATE optix optix_sim)
+optix_set_warnings(test_c_api)
+add_test(NAME test_c_api COMMAND test_c_api)
+set_tests_properties(test_c_api PROPERTIES TIMEOUT 600)
+add_library(test_c_api_c89 OBJECT test_c_api_c89.c)
+set_target_properties(test_c_api_c89 PROPERTIES C_STANDARD 90 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_include_directories(test_c_api_c89 PRIVATE $<TARGET_PROPERTY:optix_core,INTERFACE_INCLUDE_DIRECTORIES>)
+optix_set_warnings(test_c_api_c89)
