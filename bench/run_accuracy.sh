@@ -16,14 +16,22 @@ and prints `optix-eval table` over all reports (also written to DIR/accuracy.md)
 
 Options:
   --out DIR             output directory (required); one sub-directory per condition
-  --quick               small matrix: straight and side-to-side, terrazzo, no disturbance, short paths
+  --quick               small matrix: straight and side-to-side, terrazzo, no disturbance, 400 mm paths,
+                        644x482 images
   --trajectories "A B"  trajectories (default: every thesis pattern: straight rotation side-to-side
                         in-and-out oblique four-points random)
-  --textures "A B"      floor textures (default: speckle terrazzo epoxy-flake)
-  --disturbances "A B"  disturbance sets, each passed to optix-sim as --disturbances A; "none" for none
-                        (default: none tilt+height occlusion+specular)
+  --textures "A B"      floor textures (default: speckle terrazzo epoxy)
+  --disturbances "A B"  disturbance sets, '+' joins several (default: none tilt+height lighting occlusion):
+                          none       nothing
+                          tilt       0.7 deg static mount tilt (in calib.yaml) + 0.15 deg wobble
+                          height     floor wave 0.8 mm + 2 bumps/m^2 of 1 mm
+                          lighting   5 % flicker + 2 specular hot spots
+                          occlusion  2 paper sheets, 5 blood spots, 3 textureless patches, 15 % drape
+                          frames     5 % dropped + 5 % duplicated frames
+                          realistic  optix-sim --preset realistic
   --modes "A B"         optix-track modes (default: optix thesis)
-  --speed-mm-s S        base speed (default: simulator default; --quick: 100)
+  --speed-mm-s S        base speed (default: simulator default, 40 mm/s; --quick: 80)
+  --size WxH            image size (default: the thesis camera, 1288x964; --quick: 644x482)
   --fps F               frame rate (default: simulator default)
   --seed N              simulator seed (default: 1)
   --sim-arg ARG         extra argument for optix-sim (repeatable)
@@ -39,10 +47,10 @@ EOF
 }
 
 ORIGINAL_ARGS=("$@")
-OUT="" QUICK=0 KEEP=0 BIN="" SEED=1 SPEED="" FPS=""
+OUT="" QUICK=0 KEEP=0 BIN="" SEED=1 SPEED="" FPS="" SIZE=""
 TRAJECTORIES="straight rotation side-to-side in-and-out oblique four-points random"
-TEXTURES="speckle terrazzo epoxy-flake"
-DISTURBANCES="none tilt+height occlusion+specular"
+TEXTURES="speckle terrazzo epoxy"
+DISTURBANCES="none tilt+height lighting occlusion"
 MODES="optix thesis"
 SIM_ARGS=() TRACK_ARGS=()
 SET_T=0 SET_X=0 SET_D=0
@@ -56,6 +64,7 @@ while [[ $# -gt 0 ]]; do
     --modes) MODES="$2"; shift 2 ;;
     --speed-mm-s) SPEED="$2"; shift 2 ;;
     --fps) FPS="$2"; shift 2 ;;
+    --size) SIZE="$2"; shift 2 ;;
     --seed) SEED="$2"; shift 2 ;;
     --sim-arg) SIM_ARGS+=("$2"); shift 2 ;;
     --track-arg) TRACK_ARGS+=("$2"); shift 2 ;;
@@ -70,8 +79,30 @@ if [[ $QUICK -eq 1 ]]; then
   [[ $SET_T -eq 1 ]] || TRAJECTORIES="straight side-to-side"
   [[ $SET_X -eq 1 ]] || TEXTURES="terrazzo"
   [[ $SET_D -eq 1 ]] || DISTURBANCES="none"
-  [[ -n "$SPEED" ]] || SPEED=100
+  [[ -n "$SPEED" ]] || SPEED=80
+  [[ -n "$SIZE" ]] || SIZE=644x482
 fi
+
+disturbance_flags() {  # disturbance_flags SET -> optix-sim flags, one per line
+  local part
+  IFS='+' read -ra parts <<<"$1"
+  for part in "${parts[@]}"; do
+    case "$part" in
+      none) ;;
+      tilt) printf '%s\n' --tilt 0.7 --wobble 0.15 ;;
+      height) printf '%s\n' --floor-wave 0.8 --bumps 2 --bump-height 1 ;;
+      lighting) printf '%s\n' --flicker 0.05 --hot-spots 2 ;;
+      occlusion) printf '%s\n' --paper 2 --blood 5 --textureless 3 --drape 0.15 ;;
+      frames) printf '%s\n' --drop 0.05 --duplicate 0.05 ;;
+      realistic) printf '%s\n' --preset realistic ;;
+      *) return 1 ;;
+    esac
+  done
+}
+for disturbance in $DISTURBANCES; do
+  disturbance_flags "$disturbance" >/dev/null ||
+    { echo "run_accuracy.sh: unknown disturbance set '$disturbance' (see --help)" >&2; exit 2; }
+done
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 find_tool() {  # find_tool NAME -> path
@@ -107,11 +138,13 @@ for trajectory in $TRAJECTORIES; do
       sim="$run/sim"
       rm -rf "$run"
       mkdir -p "$sim"
-      sim_cmd=("$SIM" --trajectory "$trajectory" --texture "$texture" --seed "$SEED" --output "$sim")
-      [[ "$disturbance" == "none" ]] || sim_cmd+=(--disturbances "${disturbance//+/,}")
-      [[ -z "$SPEED" ]] || sim_cmd+=(--speed-mm-s "$SPEED")
+      sim_cmd=("$SIM" --trajectory "$trajectory" --texture "$texture" --seed "$SEED" --out "$sim" --quiet)
+      mapfile -t dflags < <(disturbance_flags "$disturbance")
+      sim_cmd+=("${dflags[@]+"${dflags[@]}"}")
+      [[ -z "$SPEED" ]] || sim_cmd+=(--speed "$SPEED")
       [[ -z "$FPS" ]] || sim_cmd+=(--fps "$FPS")
-      [[ $QUICK -eq 0 ]] || sim_cmd+=(--quick)
+      [[ -z "$SIZE" ]] || sim_cmd+=(--size "$SIZE")
+      [[ $QUICK -eq 0 ]] || sim_cmd+=(--length 400 --repetitions 1 --dwell 0.5)
       sim_cmd+=("${SIM_ARGS[@]+"${SIM_ARGS[@]}"}")
       echo "[$name] rendering: ${sim_cmd[*]}" >&2
       t0=$SECONDS
@@ -122,14 +155,14 @@ for trajectory in $TRAJECTORIES; do
       fi
       echo "[$name] rendered in $((SECONDS - t0)) s" >&2
       for f in groundtruth.csv manifest.json events.txt; do [[ -f "$sim/$f" ]] && cp "$sim/$f" "$run/$f"; done
-      calib="$(ls "$sim"/calibration*.yaml "$sim"/calib*.yaml "$sim"/*.yml 2>/dev/null | grep -v perturbed | head -n 1 || true)"
-      frames="$(ls "$sim"/frames/frame_000000.png "$sim"/frame_000000.png 2>/dev/null | head -n 1 || true)"
-      if [[ -z "$calib" || -z "$frames" || ! -f "$run/groundtruth.csv" ]]; then
-        echo "[$name] optix-sim output lacks a calibration, frame_000000.png or groundtruth.csv in $sim" >&2
+      calib="$sim/calib.yaml"
+      frames="$sim/frame_000000.png"
+      if [[ ! -f "$calib" || ! -f "$frames" || ! -f "$run/groundtruth.csv" ]]; then
+        echo "[$name] optix-sim output lacks calib.yaml, frame_000000.png or groundtruth.csv in $sim" >&2
         FAILED+=("$name (simulator output)")
         continue
       fi
-      pattern="$(dirname "$frames")/frame_%06d.png"
+      pattern="$sim/frame_%06d.png"
       events_args=()
       [[ -f "$run/events.txt" ]] && events_args=(--events "$run/events.txt")
       for mode in $MODES; do
