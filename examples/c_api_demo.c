@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
   optix_error error;
   int i, width = 0, height = 0, expected_width = 0, expected_height = 0;
   const int num_frames = argc - 2;
+  double total_ms = 0.0;
 
   if (argc < 3) {
     fprintf(stderr, "usage: %s <calibration.yaml> <frame.pgm>...\n"
@@ -99,13 +100,14 @@ int main(int argc, char** argv) {
       optix_tracker_destroy(tracker);
       return 4;
     }
+    total_ms += result.processing_ms;
     if (result.commands_failed > 0) fprintf(stderr, "%s", optix_tracker_command_messages(tracker));
     printf("%ld,%.3f,%.3f,%.4f,%s,%s,%d,%.3f,%.3f,%.4f,%d\n", (long)result.frame_index, result.x_mm, result.y_mm,
            result.yaw_deg, optix_status_name(result.status), optix_mode_name(result.mode), result.inliers,
            result.target_dx_mm, result.target_dy_mm, result.target_dyaw_deg, result.on_target);
   }
-  fprintf(stderr, "%d frames (%d x %d px expected), %d saved position(s), last frame %s\n", num_frames,
-          expected_width, expected_height, optix_tracker_saved_count(tracker),
+  fprintf(stderr, "%d frames (%d x %d px), %.2f ms per frame in the library, %d saved position(s), last frame %s\n",
+          num_frames, expected_width, expected_height, total_ms / num_frames, optix_tracker_saved_count(tracker),
           result.has_target ? (result.on_target ? "on target" : "not on target") : "without target");
   optix_tracker_destroy(tracker);
   return 0;

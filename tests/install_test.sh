@@ -55,5 +55,29 @@ if "$tmp/examples/calibration_info" "$tmp/missing.yaml" 2>"$tmp/bad.log"; then
 fi
 grep -q "missing.yaml" "$tmp/bad.log" || { cat "$tmp/bad.log" >&2; exit 1; }
 
+# 4. The integration examples on a tiny generated recording (41 frames, out 40 mm and back; needs optix_sim).
+ex="$tmp/examples"
+if [[ -x "$ex/make_demo_frames" ]]; then
+  step demo_frames "$ex/make_demo_frames" "$tmp/demo"
+  "$ex/track_file" "$tmp/demo/calib.yaml" "$tmp/demo/frames" >"$tmp/poses.csv" 2>"$tmp/track_file.log" ||
+    { echo "install_test: track_file failed" >&2; cat "$tmp/track_file.log" >&2; exit 1; }
+  # 41 frames plus the header; frame 20 is at (40, 10) mm and 5 degrees, within 1 mm and 0.2 degrees.
+  [[ $(wc -l <"$tmp/poses.csv") -eq 42 ]] || { echo "install_test: track_file: not 41 poses" >&2; exit 1; }
+  awk -F, '$1 == 20 { d = ($3 - 40) ^ 2 + ($4 - 10) ^ 2; if (d < 1 && ($5 - 5) ^ 2 < 0.04) ok = 1 } END { exit !ok }' \
+    "$tmp/poses.csv" || { echo "install_test: track_file: frame 20 is off" >&2; cat "$tmp/poses.csv" >&2; exit 1; }
+  step c_api_demo "$ex/c_api_demo" "$tmp/demo/calib.yaml" "$tmp"/demo/frames/*.pgm
+  grep -q "last frame on target" "$tmp/c_api_demo.log" || { echo "install_test: c_api_demo did not end on target" >&2
+    cat "$tmp/c_api_demo.log" >&2; exit 1; }
+  step guidance_loop "$ex/guidance_loop" "$tmp/demo/calib.yaml" "$tmp/demo/frames" 21
+  grep -q "ON TARGET" "$tmp/guidance_loop.log" || { cat "$tmp/guidance_loop.log" >&2; exit 1; }
+  step custom_source "$ex/custom_source" "$tmp/demo/calib.yaml" "$tmp/demo/frames"
+  if "$ex/c_api_demo" "$tmp/missing.yaml" "$tmp/demo/frames/frame_0000.pgm" 2>"$tmp/c_bad.log"; then
+    echo "install_test: c_api_demo accepted a missing calibration" >&2
+    exit 1
+  fi
+  grep -q "missing.yaml" "$tmp/c_bad.log" || { cat "$tmp/c_bad.log" >&2; exit 1; }
+  echo "install_test: examples ran: track_file, c_api_demo, guidance_loop, custom_source"
+fi
+
 echo "install_test: installed package builds with CMake and pkg-config"
 cat "$tmp/run_cmake.log"
