@@ -251,7 +251,6 @@ struct LoopCloser::Impl {
     if (!options.build_map || keyframe_id < 0 || !map.Contains(keyframe_id) || IsRecentChain(keyframe_id)) return;
     if (!force_edge && travel_since_loop_edge_mm < options.loop_edge_spacing_mm) return;
     // Loop edge: the current frame becomes a keyframe, joined to the matched one by the measured motion.
-    const Keyframe& stored = map.keyframe(keyframe_id);
     const SE2 T_stored_cur_base = T_base_cam * T_stored_cur * T_cam_base;
     // Disagreement of the new edge with the graph as it stands: the odometry chain's prediction vs the fix.
     const double error_mm = TranslationDistance(fix, predicted);
@@ -260,7 +259,7 @@ struct LoopCloser::Impl {
     const int current_id = InsertKeyframe(features, fix, T_odom_base, t_ns);
     PoseGraphEdge loop;
     loop.from_id = current_id;
-    loop.to_id = stored.id;
+    loop.to_id = keyframe_id;
     loop.T_from_to = T_stored_cur_base.inverse();
     loop.sigma_translation_mm = options.loop_sigma_mm;
     loop.sigma_yaw_rad = DegToRad(options.loop_sigma_deg);
@@ -271,8 +270,10 @@ struct LoopCloser::Impl {
     if (chain_before &&
         (error_mm > options.optimize_min_error_mm || error_rad > DegToRad(options.optimize_min_error_deg))) {
       OptimizeGraph(result);
-      // The current keyframe's optimized pose is the pose now.
-      const SE2 now = map.keyframe(current_id).T_world_base;
+      // The pose now is the direct measurement against the matched view at its optimized pose (thesis eq. 33-37
+      // against the corrected saved position), not the compromise of the graph.
+      const SE2 now = map.keyframe(keyframe_id).T_world_base * T_stored_cur_base;
+      map.SetPose(current_id, now);
       result->correction = now * predicted.inverse();
       T_world_odom = now * T_odom_base.inverse();
       result->T_world_base = now;
