@@ -53,3 +53,4 @@ set_target_properties(test_c_api_c89 PROPERTIES C_STANDARD 90 C_STANDARD_REQUIRE
 target_include_directories(test_c_api_c89 PRIVATE $<TARGET_PROPERTY:optix_core,INTERFACE_INCLUDE_DIRECTORIES>)
 optix_set_warnings(test_c_api_c89)
 optix_add_test(test_loop_closer SOURCES test_loop_closer.cpp LIBS optix)
+optix_add_test(test_tracker_facade SOURCES test_tracker_facade.cpp LIBS optix optix_sim)
