@@ -293,7 +293,10 @@ struct LoopCloser::Impl {
     if (static_cast<int>(features.size()) < min_inliers) return false;
     Verification best;
     int best_keyframe = -1, best_saved = -1;
+    // Candidates in order of promise; the first that passes the strict verification is taken (a view of another
+    // place or another floor does not pass it, and each further verification costs a full match).
     auto consider_saved = [&](int index) {
+      if (best.ok) return;
       if (saved_segment[index] == segment && saved[index].keyframe_id < 0) return;  // provisional: same frame as us
       const Verification v = Verify(features, saved_features[index], nullptr, 0.0, min_inliers, min_ratio);
       if (v.ok && v.num_inliers > best.num_inliers) {
@@ -304,6 +307,7 @@ struct LoopCloser::Impl {
     };
     std::vector<int> tried_keyframes;
     auto consider_keyframe = [&](int id) {
+      if (best.ok) return;
       if (std::find(tried_keyframes.begin(), tried_keyframes.end(), id) != tried_keyframes.end()) return;
       tried_keyframes.push_back(id);
       const Keyframe& k = map.keyframe(id);
