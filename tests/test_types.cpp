@@ -29,7 +29,7 @@ double PoseDistance(const SE2& a, const SE2& b) {
 
 }  // namespace
 
-TEST_CASE("WrapAngleRad maps to (-pi, pi]", "[types]") {
+TEST_CASE("WrapAngleRad and WrapAngleDeg: -pi is excluded, pi is included", "[types]") {
   CHECK(optix::WrapAngleRad(optix::kPi) == Approx(optix::kPi));
   CHECK(optix::WrapAngleRad(-optix::kPi) == Approx(optix::kPi));
   CHECK(optix::WrapAngleDeg(-180.0) == Approx(180.0));
@@ -39,7 +39,7 @@ TEST_CASE("WrapAngleRad maps to (-pi, pi]", "[types]") {
   CHECK(optix::WrapAngleDeg(0.0) == 0.0);
 }
 
-TEST_CASE("Yaw wrap: result in (-pi, pi] and congruent to the input", "[types][property]") {
+TEST_CASE("Yaw wrap: result above -pi, at most pi, and congruent to the input", "[types][property]") {
   RandomPoses random(1);
   for (int i = 0; i < kTrials; ++i) {
     const double angle = random.Uniform(-50.0, 50.0);
