@@ -2,3 +2,4 @@
 add_subdirectory(optix-track)
 add_subdirectory(optix-eval)
 add_subdirectory(optix-sim)
+add_subdirectory(optix-calibrate)

@@ -7,6 +7,7 @@ add_library(optix_sim STATIC
   disturbances.cpp
   trajectory.cpp
   sequence_writer.cpp
+  calibration_scenes.cpp
 )
 add_library(optix::optix_sim ALIAS optix_sim)
 target_include_directories(optix_sim PUBLIC

@@ -24,13 +24,33 @@ class RayGrid {
     x_.resize(static_cast<size_t>(width_) * height_);
     y_.resize(x_.size());
     valid_.resize(x_.size());
+    const Eigen::Matrix3d K_inv = camera.calibration().camera_matrix.inverse();
     for (int j = 0; j < height_; ++j) {
+      Eigen::Vector2d previous;
+      bool have_previous = false;
       for (int i = 0; i < width_; ++i) {
-        Eigen::Vector3d ray;
+        const Eigen::Vector2d pixel(i - 0.5, j - 0.5);
+        const Eigen::Vector2d target = (K_inv * pixel.homogeneous()).head<2>();
+        Eigen::Vector2d xy;
+        bool ok = false;
+        if (have_previous) {
+          // Newton on the forward model from the neighbour's solution: the same unique inverse that
+          // PixelToRay finds inside the valid region, at a fraction of the cost.
+          xy = previous + (target - previous_target_);
+          ok = NewtonInverse(camera, target, &xy);
+        }
+        if (!ok) {
+          Eigen::Vector3d ray;
+          ok = camera.PixelToRay(pixel, &ray);
+          xy = ray.head<2>();
+        }
         const size_t k = Index(i, j);
-        valid_[k] = camera.PixelToRay(Eigen::Vector2d(i - 0.5, j - 0.5), &ray) ? 1 : 0;
-        x_[k] = valid_[k] ? ray.x() : 0.0;
-        y_[k] = valid_[k] ? ray.y() : 0.0;
+        valid_[k] = ok ? 1 : 0;
+        x_[k] = ok ? xy.x() : 0.0;
+        y_[k] = ok ? xy.y() : 0.0;
+        have_previous = ok;
+        previous = xy;
+        previous_target_ = target;
       }
     }
   }
@@ -41,7 +61,26 @@ class RayGrid {
   int width() const { return width_; }
 
  private:
+  static bool NewtonInverse(const FloorCamera& camera, const Eigen::Vector2d& target, Eigen::Vector2d* xy) {
+    constexpr double kH = 1e-7;
+    for (int iteration = 0; iteration < 8; ++iteration) {
+      const Eigen::Vector2d residual = camera.DistortNormalized(*xy) - target;
+      if (residual.norm() < 1e-13) return camera.IsNormalizedValid(*xy);
+      Eigen::Matrix2d J;
+      for (int c = 0; c < 2; ++c) {
+        Eigen::Vector2d step = Eigen::Vector2d::Zero();
+        step[c] = kH;
+        J.col(c) = (camera.DistortNormalized(*xy + step) - camera.DistortNormalized(*xy - step)) / (2.0 * kH);
+      }
+      if (!(std::abs(J.determinant()) > 1e-12)) return false;
+      *xy -= J.inverse() * residual;
+      if (!xy->allFinite()) return false;
+    }
+    return (camera.DistortNormalized(*xy) - target).norm() < 1e-11 && camera.IsNormalizedValid(*xy);
+  }
+
   int width_, height_;
+  Eigen::Vector2d previous_target_ = Eigen::Vector2d::Zero();
   std::vector<double> x_, y_;
   std::vector<unsigned char> valid_;
 };
@@ -49,12 +88,11 @@ class RayGrid {
 // Integrates pattern(x_mm, y_mm) -> grey level over each pixel's footprint on the plane
 // p_optical = R * (x, y, 0) + t. Rays that miss the plane (parallel or behind) see the background.
 template <typename Pattern>
-cv::Mat RenderPlane(const FloorCamera& camera, const Eigen::Matrix3d& R_optical_plane,
+cv::Mat RenderPlane(const FloorCamera& camera, const RayGrid& grid, const Eigen::Matrix3d& R_optical_plane,
                     const Eigen::Vector3d& t_optical_plane_mm, const Pattern& pattern,
                     const SceneRenderOptions& render) {
   const int width = camera.calibration().image_width;
   const int height = camera.calibration().image_height;
-  const RayGrid grid(camera);
   const Eigen::Vector3d r1 = R_optical_plane.col(0), r2 = R_optical_plane.col(1);
   const Eigen::Vector3d n = r1.cross(r2).normalized();
   const double n_t = n.dot(t_optical_plane_mm), r1_t = r1.dot(t_optical_plane_mm),
@@ -136,10 +174,6 @@ void FloorPlanePose(const FloorCamera& camera, const SE2& T_cam_pattern, Eigen::
   *t = camera.FloorToOptical(T_cam_pattern.translation_mm());
 }
 
-bool ProjectToImage(const FloorCamera& camera, const Eigen::Vector3d& p, Eigen::Vector2d* pixel) {
-  return camera.ProjectOptical(p, pixel);
-}
-
 }  // namespace
 
 bool SceneRenderOptions::IsValid(std::string* error) const {
@@ -211,22 +245,32 @@ FloorSceneTruth FloorTruth(const CameraCalibration& camera) {
   return truth;
 }
 
+namespace {
+
+CheckerboardView RenderView(const FloorCamera& floor_camera, const RayGrid& grid, const CheckerboardSpec& board,
+                            const Eigen::Matrix3d& R_optical_board, const Eigen::Vector3d& t_optical_board_mm,
+                            const SceneRenderOptions& render) {
+  CheckerboardView view;
+  view.R_optical_board = R_optical_board;
+  view.t_optical_board_mm = t_optical_board_mm;
+  view.image = RenderPlane(floor_camera, grid, R_optical_board, t_optical_board_mm, CheckerPattern{board, render}, render);
+  for (const Eigen::Vector3d& p : board.ObjectPoints()) {
+    Eigen::Vector2d pixel(std::nan(""), std::nan(""));
+    floor_camera.ProjectOptical(R_optical_board * p + t_optical_board_mm, &pixel);
+    view.corners_px.push_back(pixel);
+  }
+  return view;
+}
+
+}  // namespace
+
 CheckerboardView RenderCheckerboardView(const CameraCalibration& camera, const CheckerboardSpec& board,
                                         const Eigen::Matrix3d& R_optical_board,
                                         const Eigen::Vector3d& t_optical_board_mm, const SceneRenderOptions& render) {
   std::string error;
   if (!board.IsValid(&error)) throw std::invalid_argument("invalid checkerboard: " + error);
   const FloorCamera floor_camera = MakeCamera(camera, render);
-  CheckerboardView view;
-  view.R_optical_board = R_optical_board;
-  view.t_optical_board_mm = t_optical_board_mm;
-  view.image = RenderPlane(floor_camera, R_optical_board, t_optical_board_mm, CheckerPattern{board, render}, render);
-  for (const Eigen::Vector3d& p : board.ObjectPoints()) {
-    Eigen::Vector2d pixel(std::nan(""), std::nan(""));
-    ProjectToImage(floor_camera, R_optical_board * p + t_optical_board_mm, &pixel);
-    view.corners_px.push_back(pixel);
-  }
-  return view;
+  return RenderView(floor_camera, RayGrid(floor_camera), board, R_optical_board, t_optical_board_mm, render);
 }
 
 std::vector<CheckerboardView> RenderCheckerboardSet(const CameraCalibration& camera,
@@ -246,6 +290,7 @@ std::vector<CheckerboardView> RenderCheckerboardSet(const CameraCalibration& cam
   const Eigen::Vector3d centre_board((board.cols - 1) * board.square_mm / 2.0,
                                      (board.rows - 1) * board.square_mm / 2.0, 0.0);
   const std::vector<Eigen::Vector3d> object_points = board.ObjectPoints();
+  const RayGrid grid(floor_camera);
 
   std::mt19937_64 rng(options.seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -288,7 +333,7 @@ std::vector<CheckerboardView> RenderCheckerboardSet(const CameraCalibration& cam
       if (!ok) continue;
       SceneRenderOptions render = options.render;
       render.seed = options.render.seed + 7919u * static_cast<std::uint64_t>(view_index);
-      views.push_back(RenderCheckerboardView(camera, board, R, t, render));
+      views.push_back(RenderView(floor_camera, grid, board, R, t, render));
       placed = true;
     }
     if (!placed) {
@@ -322,7 +367,7 @@ ScaleTargetImage RenderScaleTarget(const CameraCalibration& camera, const ScaleT
   Eigen::Vector3d t;
   FloorPlanePose(floor_camera, T_cam_target, &R, &t);
   ScaleTargetImage out;
-  out.image = RenderPlane(floor_camera, R, t, pattern, render);
+  out.image = RenderPlane(floor_camera, RayGrid(floor_camera), R, t, pattern, render);
   out.truth = FloorTruth(camera);
   const double corners[4][2] = {{-half, -half}, {half, -half}, {half, half}, {-half, half}};
   for (int i = 0; i < 4; ++i) {
@@ -345,7 +390,7 @@ FloorCheckerboardImage RenderFloorCheckerboard(const CameraCalibration& camera, 
   Eigen::Vector3d t;
   FloorPlanePose(floor_camera, T_cam_origin, &R, &t);
   FloorCheckerboardImage out;
-  out.image = RenderPlane(floor_camera, R, t, CheckerPattern{board, render}, render);
+  out.image = RenderPlane(floor_camera, RayGrid(floor_camera), R, t, CheckerPattern{board, render}, render);
   out.truth = FloorTruth(camera);
   for (const Eigen::Vector3d& p : board.ObjectPoints()) {
     Eigen::Vector2d pixel(std::nan(""), std::nan(""));
@@ -368,7 +413,7 @@ StraightEdgeImage RenderStraightEdge(const CameraCalibration& camera, double ang
   Eigen::Vector3d t;
   FloorPlanePose(floor_camera, SE2(), &R, &t);
   StraightEdgeImage out;
-  out.image = RenderPlane(floor_camera, R, t, pattern, render);
+  out.image = RenderPlane(floor_camera, RayGrid(floor_camera), R, t, pattern, render);
   out.truth = FloorTruth(camera);
   out.angle_rad = angle_rad;
   out.offset_mm = offset_mm;

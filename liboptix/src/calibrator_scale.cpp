@@ -23,7 +23,7 @@ std::string Format(double value, int precision = 3) {
 
 // Thesis steps 3-6 for one circle: mask, Canny, Hough lines, intersection of the two quadrant boundaries.
 bool CircleCentreFromLines(const cv::Mat& grey, const cv::Vec3f& circle, const ScaleTargetOptions& options,
-                           Eigen::Vector2d* centre) {
+                           int votes, Eigen::Vector2d* centre) {
   cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8UC1);
   const cv::Point c(cvRound(circle[0]), cvRound(circle[1]));
   cv::circle(mask, c, cvRound(circle[2]), cv::Scalar(255), cv::FILLED);
@@ -36,7 +36,7 @@ bool CircleCentreFromLines(const cv::Mat& grey, const cv::Vec3f& circle, const S
   cv::Mat edges;
   cv::Canny(masked(box), edges, options.canny_low, options.canny_high);
   std::vector<cv::Vec3f> lines;  // (rho, theta, votes), strongest first
-  cv::HoughLines(edges, lines, options.lines_rho_px, DegToRad(options.lines_theta_deg), options.lines_votes);
+  cv::HoughLines(edges, lines, options.lines_rho_px, DegToRad(options.lines_theta_deg), votes);
   // The two strongest lines through the symbol (within half a radius of the circle's centre) that cross at a
   // clear angle are the quadrant boundaries; tangents of the ring do not pass near the centre.
   const Eigen::Vector2d local_centre(circle[0] - box.x, circle[1] - box.y);
@@ -150,6 +150,8 @@ bool ScaleTargetOptions::IsValid(std::string* error) const {
 
 ScaleTargetDetection DetectScaleTarget(const cv::Mat& image, const ScaleTargetOptions& options) {
   ScaleTargetDetection detection;
+  detection.centres_thesis_px.fill(Eigen::Vector2d::Zero());
+  detection.centres_px.fill(Eigen::Vector2d::Zero());
   const cv::Mat grey = detail::ToGrey8(image);
   if (grey.empty()) {
     detection.message = "empty or unsupported image";
@@ -158,19 +160,29 @@ ScaleTargetDetection DetectScaleTarget(const cv::Mat& image, const ScaleTargetOp
   // Thesis step 1: bilateral filter (d = 4, sigma = 75).
   cv::Mat filtered;
   cv::bilateralFilter(grey, filtered, options.bilateral_d, options.bilateral_sigma, options.bilateral_sigma);
-  // Step 2: circular Hough transform (dp = 1.9, min spacing 50 px, max radius 100 px).
-  cv::HoughCircles(filtered, detection.circles, cv::HOUGH_GRADIENT, options.hough_dp, options.hough_min_dist_px,
-                   options.hough_canny_high, options.hough_accumulator_threshold, options.hough_min_radius_px,
-                   options.hough_max_radius_px);
-  // Steps 3-6 per circle, strongest circles first; the first four that show two crossing lines are the symbols.
+  // Step 2: circular Hough transform (dp = 1.9, min spacing 50 px, max radius 100 px). Steps 3-6 per circle,
+  // strongest circles first; the first four that show two crossing lines are the symbols.
+  // Where the thesis thresholds find fewer than four symbols (small symbols, a lens that bends the quadrant
+  // boundaries), the accumulator and vote thresholds are lowered step by step; the saddle refinement and the
+  // square check below make the weaker detections safe.
   std::vector<Eigen::Vector2d> centres;
   std::vector<double> radii;
-  for (const cv::Vec3f& circle : detection.circles) {
-    Eigen::Vector2d centre;
-    if (!CircleCentreFromLines(grey, circle, options, &centre)) continue;
-    centres.push_back(centre);
-    radii.push_back(circle[2]);
-    if (centres.size() == 4) break;
+  for (double relax = 1.0; relax >= 0.39 && centres.size() < 4; relax -= 0.15) {
+    centres.clear();
+    radii.clear();
+    detection.circles.clear();
+    cv::HoughCircles(filtered, detection.circles, cv::HOUGH_GRADIENT, options.hough_dp, options.hough_min_dist_px,
+                     options.hough_canny_high, options.hough_accumulator_threshold * relax,
+                     options.hough_min_radius_px, options.hough_max_radius_px);
+    const int votes = std::max(10, static_cast<int>(std::lround(options.lines_votes * relax)));
+    for (const cv::Vec3f& circle : detection.circles) {
+      Eigen::Vector2d centre;
+      if (!CircleCentreFromLines(grey, circle, options, votes, &centre)) continue;
+      centres.push_back(centre);
+      radii.push_back(circle[2]);
+      if (centres.size() == 4) break;
+    }
+    detection.threshold_scale = relax;
   }
   if (centres.size() < 4) {
     detection.message = "found " + std::to_string(centres.size()) + " of 4 crash-dummy symbols (" +

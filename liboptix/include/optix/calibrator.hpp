@@ -185,6 +185,9 @@ struct ScaleTargetDetection {
   std::array<Eigen::Vector2d, 4> centres_px;
   /// Radius of each symbol's Hough circle, px.
   std::array<double, 4> radii_px{};
+  /// 1 when the thesis thresholds (Hough accumulator, line votes) found the four symbols; smaller when they had
+  /// to be lowered (by this factor) to find them.
+  double threshold_scale = 1.0;
 };
 
 /// Thesis steps 1-6 on one image, then the saddle-point refinement of each centre. image: 8-bit grey or BGR.
