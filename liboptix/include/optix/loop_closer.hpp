@@ -93,7 +93,7 @@ struct LoopCloserOptions {
   double keyframe_spacing_mm = 20.0;
   double keyframe_spacing_deg = 20.0;
   /// Features kept per map keyframe (spread over the view; saved positions keep all). >= 10.
-  int keyframe_max_features = 300;
+  int keyframe_max_features = 200;
   KeyframeMapOptions map;
 
   // ---- Loop closure and pose graph ----
