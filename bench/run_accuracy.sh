@@ -163,13 +163,16 @@ for trajectory in $TRAJECTORIES; do
         continue
       fi
       pattern="$sim/frame_%06d.png"
+      sim_fps="$(jq -r '.fps // empty' "$run/manifest.json" 2>/dev/null || true)"
+      fps_args=()
+      [[ -z "$sim_fps" ]] || fps_args=(--fps "$sim_fps")
       events_args=()
       [[ -f "$run/events.txt" ]] && events_args=(--events "$run/events.txt")
       for mode in $MODES; do
         mkdir -p "$run/$mode"
         t0=$SECONDS
         track_cmd=("$TRACK" --calib "$calib" --input "$pattern" "${events_args[@]+"${events_args[@]}"}"
-                   --output "$run/$mode/poses.csv" --stats "$run/$mode/stats.json" --mode "$mode" --quiet
+                   "${fps_args[@]+"${fps_args[@]}"}" --output "$run/$mode/poses.csv" --stats "$run/$mode/stats.json" --mode "$mode" --quiet
                    "${TRACK_ARGS[@]+"${TRACK_ARGS[@]}"}")
         if ! "${track_cmd[@]}" >"$run/$mode/track.log" 2>&1; then
           echo "[$name/$mode] optix-track failed (see $run/$mode/track.log): $(tail -n 1 "$run/$mode/track.log")" >&2
@@ -180,7 +183,7 @@ for trajectory in $TRAJECTORIES; do
         if ! "$EVAL" --truth "$run/groundtruth.csv" --estimate "$run/$mode/poses.csv" "${events_args[@]+"${events_args[@]}"}" \
             --manifest "$sim/manifest.json" --report "$run/$mode/report.json" --plot "$run/$mode/plots" \
             --condition "mode=$mode" --condition "run=$name/$mode" \
-            --condition "trajectory=$trajectory" --condition "texture=$texture" --condition "disturbances=$disturbance" >"$run/$mode/eval.txt" 2>"$run/$mode/eval.log"; then
+            --condition "trajectory=$trajectory" --condition "texture=$texture" --condition "disturbances=$disturbance" --condition "seed=$SEED" >"$run/$mode/eval.txt" 2>"$run/$mode/eval.log"; then
           echo "[$name/$mode] optix-eval failed: $(tail -n 1 "$run/$mode/eval.log")" >&2
           FAILED+=("$name/$mode (optix-eval)")
           continue

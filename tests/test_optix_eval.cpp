@@ -346,3 +346,26 @@ TEST_CASE("optix-eval: bad input gives one-line errors and documented exit codes
     CHECK(unwritable.err.find("report.json: cannot write") != std::string::npos);
   }
 }
+
+TEST_CASE("optix-eval: conditions from an optix-sim style manifest", "[optix_eval]") {
+  Scratch s("manifest");
+  std::vector<std::array<double, 3>> poses = {{0, 0, 0}, {10, 0, 0}, {20, 0, 0}};
+  s.Write("truth.csv", Csv(poses, false));
+  s.Write("other.json", R"({"fps": 8, "texture": {"kind": "epoxy", "seed": 99},
+      "trajectory": {"kind": "oblique", "speed_mm_s": 40, "seed": 5},
+      "disturbances": {"seed": 7, "floor": {"wave_amplitude_mm": 0, "wave_length_mm": 600},
+                       "tilt": {"static_tilt_deg": 0.7, "static_azimuth_deg": 30, "wobble_amplitude_deg": 0},
+                       "lighting": {"flicker_amplitude": 0, "hot_spots": 2},
+                       "frames": {"drop_probability": 0, "duplicate_probability": 0}}})");
+  const Run run = s.Eval("--truth " + s.Path("truth.csv") + " --estimate " + s.Path("truth.csv") + " --manifest " +
+                         s.Path("other.json") + " --quiet --report -");
+  INFO(run.err);
+  REQUIRE(run.code == 0);
+  const json r = json::parse(run.out);
+  CHECK(r["conditions"]["trajectory"] == "oblique");
+  CHECK(r["conditions"]["texture"] == "epoxy");
+  CHECK(r["conditions"]["speed_mm_s"] == 40);
+  CHECK(r["conditions"]["disturbances"] == json::array({"lighting", "tilt"}));
+  CHECK_FALSE(r["conditions"].contains("seed"));  // only a top-level seed is the run's seed
+  CHECK(r["manifest"]["fps"] == 8);
+}

@@ -43,12 +43,30 @@ json ShortName(const json& value) {
   return value;
 }
 
-/// Disturbances as a list of the enabled ones: names whose value is true, a non-zero number, or an object with
-/// "enabled": true (or without an "enabled" field).
+/// True when a disturbance group's settings switch it on: an "enabled": true field, or (without one) a non-zero
+/// number under a name that sizes the effect (amplitude, probability, count, fraction, tilt angle...) as optix-sim
+/// writes them.
+bool GroupEnabled(const json& group) {
+  auto it = group.find("enabled");
+  if (it != group.end()) return it->is_boolean() && it->get<bool>();
+  static const char* kSizing[] = {"amplitude", "probability", "per_m2", "static_tilt", "hot_spots", "fraction",
+                                  "sheets",    "spots",       "patches", "count"};
+  for (const auto& item : group.items()) {
+    if (!item.value().is_number() || item.value().get<double>() == 0.0) continue;
+    for (const char* word : kSizing) {
+      if (item.key().find(word) != std::string::npos) return true;
+    }
+  }
+  return false;
+}
+
+/// Disturbances as a list of the enabled ones: names whose value is true, a non-zero number, a non-empty string
+/// other than "none", or a group (object) that GroupEnabled. Seeds are not disturbances.
 json EnabledDisturbances(const json& value) {
   if (!value.is_object()) return value;
   json enabled = json::array();
   for (const auto& item : value.items()) {
+    if (item.key().find("seed") != std::string::npos) continue;
     const json& v = item.value();
     bool on = false;
     if (v.is_boolean()) {
@@ -56,8 +74,7 @@ json EnabledDisturbances(const json& value) {
     } else if (v.is_number()) {
       on = v.get<double>() != 0.0;
     } else if (v.is_object()) {
-      auto it = v.find("enabled");
-      on = it == v.end() || (it->is_boolean() && it->get<bool>());
+      on = GroupEnabled(v);
     } else if (v.is_string()) {
       on = !v.get<std::string>().empty() && v.get<std::string>() != "none";
     }
@@ -124,7 +141,14 @@ json ExtractConditions(const json& manifest, const std::vector<std::pair<std::st
       {"seed", {"seed"}},
   };
   for (const Wanted& w : wanted) {
-    const json* found = FindKey(manifest, w.keys);
+    // A seed counts only at the top level (nested ones are per-component streams derived from it).
+    const bool top_level_only = std::string(w.name) == "seed";
+    const json* found = nullptr;
+    if (top_level_only) {
+      if (manifest.is_object() && manifest.contains("seed")) found = &manifest["seed"];
+    } else {
+      found = FindKey(manifest, w.keys);
+    }
     if (!found) continue;
     const std::string name = w.name;
     conditions[name] = name == "disturbances" ? EnabledDisturbances(*found) : ShortName(*found);
