@@ -53,12 +53,16 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (!finite_positive(ransac_threshold_px)) return fail("ransac_threshold_px must be > 0");
   if (ransac_max_iterations < 1) return fail("ransac_max_iterations must be >= 1");
   if (photometric_max_iterations < 1) return fail("photometric_max_iterations must be >= 1");
-  if (photometric_levels < 1 || photometric_levels > 4) return fail("photometric_levels must be in 1..4");
   if (!finite_positive(photometric_epsilon_px)) return fail("photometric_epsilon_px must be > 0");
   if (!finite_positive(photometric_max_correction_px)) return fail("photometric_max_correction_px must be > 0");
+  if (photometric_block_px < 1 || photometric_block_px > 64) return fail("photometric_block_px must be in 1..64");
+  if (photometric_pixels_per_block < 1 || photometric_pixels_per_block > photometric_block_px * photometric_block_px)
+    return fail("photometric_pixels_per_block must be in 1..photometric_block_px^2");
+  if (photometric_normalization_radius_px < 0 || photometric_normalization_radius_px > 200)
+    return fail("photometric_normalization_radius_px must be in 0..200");
   if (!(keyframe_min_overlap > 0.0 && keyframe_min_overlap < 1.0)) return fail("keyframe_min_overlap must be in (0, 1)");
-  if (!(keyframe_min_inlier_fraction >= 0.0 && keyframe_min_inlier_fraction < 1.0))
-    return fail("keyframe_min_inlier_fraction must be in [0, 1)");
+  if (keyframe_min_inliers < 0) return fail("keyframe_min_inliers must be >= 0");
+  if (!(floor_estimate_leak >= 0.0 && floor_estimate_leak <= 1.0)) return fail("floor_estimate_leak must be in [0, 1]");
   if (!finite_positive(max_floor_distance_change_mm)) return fail("max_floor_distance_change_mm must be > 0");
   if (!finite_positive(max_tilt_change_deg)) return fail("max_tilt_change_deg must be > 0");
   if (min_inliers < 3) return fail("min_inliers must be >= 3");
@@ -110,7 +114,17 @@ struct FrameTracker::Impl {
 
   Impl(const CameraCalibration& calib, const FrameTrackerOptions& opts)
       : calibration(calib), options(opts), camera(calib), extractor(opts.features),
-        aligner(detail::PhotometricAlignerOptions{}) {}
+        aligner(AlignerOptions(opts)) {}
+
+  static detail::PhotometricAlignerOptions AlignerOptions(const FrameTrackerOptions& o) {
+    detail::PhotometricAlignerOptions a;
+    a.max_iterations = o.photometric_max_iterations;
+    a.epsilon_px = o.photometric_epsilon_px;
+    a.block_px = o.photometric_block_px;
+    a.pixels_per_block = o.photometric_pixels_per_block;
+    a.normalization_radius_px = o.photometric_normalization_radius_px;
+    return a;
+  }
 
   void ResetState() {
     has_keyframe = false;
@@ -514,10 +528,12 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   prev_tilt_rad = cur_tilt_rad;
   lost_frames = 0;
   const double overlap = Overlap(T_key_cur);
-  const bool few_inliers =
-      result.num_inliers < options.keyframe_min_inlier_fraction * static_cast<double>(key_features.size());
+  const bool few_inliers = result.num_inliers < options.keyframe_min_inliers;
   if (overlap < options.keyframe_min_overlap || few_inliers) {
-    MakeKeyframe(rectified, cur_floor_distance_mm, cur_tilt_rad);
+    const double leak = options.floor_estimate_leak;
+    MakeKeyframe(rectified,
+                 calibration.floor_distance_mm + (1.0 - leak) * (cur_floor_distance_mm - calibration.floor_distance_mm),
+                 (1.0 - leak) * cur_tilt_rad);
     result.keyframe_changed = true;
   } else {
     T_key_prev = T_key_cur;

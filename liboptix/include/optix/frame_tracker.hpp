@@ -76,24 +76,35 @@ struct FrameTrackerOptions {
   bool photometric_refinement = true;
   /// Iterations per pyramid level.
   int photometric_max_iterations = 30;
-  /// Coarse-to-fine levels of the photometric refinement (1 = full resolution only).
-  int photometric_levels = 2;
   /// Stop when the update is below this, px (translation) / px-equivalent at the image radius (rotation).
   double photometric_epsilon_px = 1e-4;
   /// Reject the photometric result when it moves further than this from the feature fit, px.
   double photometric_max_correction_px = 2.0;
+  /// Pixel selection: the photometric_pixels_per_block strongest-gradient pixels of every block of
+  /// photometric_block_px x photometric_block_px keyframe pixels (more pixels: less noise, more time).
+  int photometric_block_px = 4;
+  int photometric_pixels_per_block = 2;
+  /// Radius of the local-mean normalization that removes camera-fixed illumination (vignetting), px; 0 = off.
+  int photometric_normalization_radius_px = 12;
 
   // ---- Keyframes (optix mode) ----
   /// Switch keyframe when the overlap of the current view with the keyframe drops below this fraction (0..1).
   double keyframe_min_overlap = 0.65;
-  /// Switch keyframe when inliers drop below this fraction of the keyframe's features (0..1).
-  double keyframe_min_inlier_fraction = 0.25;
+  /// Switch keyframe when the inliers against it drop below this count (well above min_inliers, so the switch
+  /// happens while the frame is still measured well).
+  int keyframe_min_inliers = 50;
 
   // ---- Online floor geometry (optix mode) ----
   /// Estimate the floor distance online from the scale change between keyframe and frame.
   bool estimate_floor_distance = true;
-  /// Estimate the camera tilt online from the planar homography between keyframe and frame.
-  bool estimate_tilt = true;
+  /// Estimate the camera tilt online from the projective part of the keyframe-frame homography and correct the
+  /// translation for it. Off by default: tilt wobble shifts the view by d * tilt, an error that does not
+  /// accumulate (each keyframe measurement telescopes), while the tilt estimate's noise (~1e-4 rad per pair at
+  /// this field of view) would add d * 1e-4 per frame.
+  bool estimate_tilt = false;
+  /// Each keyframe's online floor distance / tilt is pulled toward the calibration by this fraction (0..1), so
+  /// the chain of keyframe-to-keyframe ratios cannot random-walk away.
+  double floor_estimate_leak = 0.05;
   /// Largest accepted deviation of the online floor distance from the calibration, mm.
   double max_floor_distance_change_mm = 10.0;
   /// Largest accepted deviation of the online tilt from the calibration, deg.
@@ -105,7 +116,7 @@ struct FrameTrackerOptions {
   /// Fewer inliers than this (but >= min_inliers): degraded.
   int ok_inliers = 40;
   /// Residual (RMS transfer error of inliers) above this, px: degraded.
-  double max_ok_residual_px = 0.8;
+  double max_ok_residual_px = 1.5;
   /// Fraction of the valid view that must carry texture (not blank / saturated / occluded) for ok (0..1).
   double min_ok_textured_fraction = 0.5;
   /// Largest plausible motion between two frames, mm; larger fits are treated as failures.

@@ -12,13 +12,38 @@ namespace optix::detail {
 
 namespace {
 
-cv::Mat Smooth(const cv::Mat& image, double sigma) {
+// Smoothed image divided by its local mean (normalized convolution inside the valid mask), times 100. The
+// illumination of a ring light falls off smoothly over the image (vignetting) and is fixed to the camera, not the
+// floor; after the division each pixel depends on the floor's reflectance pattern only, so the photometric error
+// of a correct alignment is zero again. Lighting flicker (a global gain) cancels as well.
+cv::Mat Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px) {
   cv::Mat as_float;
   image.convertTo(as_float, CV_32F);
-  if (sigma <= 0.0) return as_float;
-  cv::Mat out;
-  const int radius = std::max(1, static_cast<int>(std::ceil(3.0 * sigma)));
-  cv::GaussianBlur(as_float, out, cv::Size(2 * radius + 1, 2 * radius + 1), sigma, sigma, cv::BORDER_REPLICATE);
+  cv::Mat smooth = as_float;
+  if (sigma > 0.0) {
+    const int r = std::max(1, static_cast<int>(std::ceil(3.0 * sigma)));
+    cv::GaussianBlur(as_float, smooth, cv::Size(2 * r + 1, 2 * r + 1), sigma, sigma, cv::BORDER_REPLICATE);
+  }
+  if (radius_px <= 0) return smooth;
+  cv::Mat mask_f;
+  valid_mask.convertTo(mask_f, CV_32F, 1.0 / 255.0);
+  cv::Mat num = as_float.mul(mask_f), den = mask_f.clone();
+  const cv::Size box(2 * radius_px + 1, 2 * radius_px + 1);
+  for (int pass = 0; pass < 2; ++pass) {  // two box passes: a smooth (triangular) window
+    cv::boxFilter(num, num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+    cv::boxFilter(den, den, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+  }
+  cv::Mat out(smooth.size(), CV_32F);
+  for (int v = 0; v < out.rows; ++v) {
+    const float* ps = smooth.ptr<float>(v);
+    const float* pn = num.ptr<float>(v);
+    const float* pd = den.ptr<float>(v);
+    float* po = out.ptr<float>(v);
+    for (int u = 0; u < out.cols; ++u) {
+      const float local = pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
+      po[u] = local > 1.0f ? 100.0f * ps[u] / local : 0.0f;
+    }
+  }
   return out;
 }
 
@@ -50,7 +75,7 @@ void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat
   points_.clear();
   values_.clear();
   jacobians_.clear();
-  const cv::Mat smooth = Smooth(key_rectified, options_.blur_sigma_px);
+  const cv::Mat smooth = Normalize(key_rectified, valid_mask, options_.blur_sigma_px, options_.normalization_radius_px);
   cv::Mat gx, gy;
   // Central differences: d/du I = (I(u+1) - I(u-1)) / 2.
   cv::Sobel(smooth, gx, CV_32F, 1, 0, 1, 0.5);
@@ -103,7 +128,7 @@ PhotometricAligner::Result PhotometricAligner::Align(const cv::Mat& cur_rectifie
   Result result;
   result.H_cur_key = H_init / H_init(2, 2);
   if (points_.empty()) return result;
-  const cv::Mat smooth = Smooth(cur_rectified, options_.blur_sigma_px);
+  const cv::Mat smooth = Normalize(cur_rectified, valid_mask, options_.blur_sigma_px, options_.normalization_radius_px);
   const int n = static_cast<int>(points_.size());
   const int cols = smooth.cols, rows = smooth.rows;
   const int sat = options_.saturation_level;

@@ -20,6 +20,10 @@ struct PhotometricAlignerOptions {
   double epsilon_px = 1e-4;
   /// Gaussian pre-smoothing of template and frame, px (wider basin, less noise; the same on both, so unbiased).
   double blur_sigma_px = 1.0;
+  /// Both images are divided by their local mean over a window of about this radius, px (0 = off), which removes
+  /// camera-fixed illumination (vignetting) and flicker. Much larger than the texture, much smaller than the
+  /// illumination falloff.
+  int normalization_radius_px = 12;
   /// Selection: pixels per block of block_px x block_px with the strongest gradient.
   int block_px = 6;
   int pixels_per_block = 1;
