@@ -286,7 +286,8 @@ std::vector<std::pair<std::string, std::string>> RenderPlots(const optix::Trajec
   std::vector<std::pair<std::string, std::string>> plots;
 
   SvgPlot trajectory;
-  trajectory.title = "Trajectory: estimate vs truth" + (subtitle.empty() ? "" : " (" + subtitle + ")");
+  trajectory.title = "Trajectory: estimate vs truth";
+  trajectory.subtitle = subtitle;
   trajectory.x_label = "x [mm]";
   trajectory.y_label = "y [mm]";
   trajectory.equal_aspect = true;
@@ -309,6 +310,7 @@ std::vector<std::pair<std::string, std::string>> RenderPlots(const optix::Trajec
   const double d_max = e.samples.empty() ? 1.0 : std::max(1.0, e.samples.back().distance_mm);
   SvgPlot translation;
   translation.title = "Translation error vs distance travelled";
+  translation.subtitle = subtitle;
   translation.x_label = "distance travelled [mm]";
   translation.y_label = "error [mm]";
   SvgSeries displacement, magnitude, repositioning;
@@ -358,36 +360,56 @@ std::vector<std::pair<std::string, std::string>> RenderPlots(const optix::Trajec
   translation.Add(bound_lo, show_bound);
   plots.emplace_back("translation_error.svg", translation.Render());
 
-  // Thesis Fig. 52: signed rotation error vs cumulative rotation, 5 % envelope and 3.1 deg bound.
-  const double r_max = e.samples.empty() ? 1.0 : std::max(1.0, e.samples.back().cumulative_rotation_deg);
+  // Thesis Fig. 52: signed rotation error vs cumulative rotation, 5 % envelope and 3.1 deg bound. Runs that hardly
+  // turn (< 1 deg) are drawn against distance travelled instead, with the bound only (as Fig. 56).
+  const double r_total = e.samples.empty() ? 0.0 : e.samples.back().cumulative_rotation_deg;
+  const bool against_rotation = r_total >= 1.0;
+  const double x_max = against_rotation ? r_total : d_max;
   SvgPlot rotation;
-  rotation.title = "Rotation error vs cumulative rotation";
-  rotation.x_label = "cumulative rotation [deg]";
+  rotation.title = against_rotation ? "Rotation error vs cumulative rotation" : "Rotation error vs distance travelled";
+  rotation.x_label = against_rotation ? "cumulative rotation [deg]" : "distance travelled [mm]";
   rotation.y_label = "rotation error [deg]";
+  rotation.subtitle = subtitle;
   SvgSeries rot;
   rot.label = "rotation error yaw_est - yaw_true";
   rot.color = "#1f77b4";
   for (const optix::SampleError& s : e.samples) {
-    rot.x.push_back(s.cumulative_rotation_deg);
+    rot.x.push_back(against_rotation ? s.cumulative_rotation_deg : s.distance_mm);
     rot.y.push_back(s.rotation_error_deg);
   }
   rotation.Add(rot);
+  if (!e.repositioning.empty()) {
+    SvgSeries rep;
+    rep.label = "repositioning error";
+    rep.color = "#2ca02c";
+    rep.points = true;
+    std::size_t k = 0;
+    for (const optix::RepositioningSample& r : e.repositioning) {
+      while (k < e.samples.size() && e.samples[k].frame < r.frame) ++k;
+      if (k == e.samples.size()) break;
+      rep.x.push_back(against_rotation ? e.samples[k].cumulative_rotation_deg : e.samples[k].distance_mm);
+      rep.y.push_back(r.error_deg);
+    }
+    rotation.Add(rep);
+  }
   SvgSeries rot_env_hi, rot_env_lo, rot_bound_hi, rot_bound_lo;
   rot_env_hi.label = "thesis " + Fixed(thesis.rotation_envelope_pct, 0) + " % envelope";
   rot_env_hi.color = rot_env_lo.color = "#7f7f7f";
   rot_env_hi.dashed = rot_env_lo.dashed = true;
-  rot_env_hi.x = rot_env_lo.x = {0.0, r_max};
-  rot_env_hi.y = {0.0, thesis.rotation_envelope_pct / 100.0 * r_max};
-  rot_env_lo.y = {0.0, -thesis.rotation_envelope_pct / 100.0 * r_max};
+  rot_env_hi.x = rot_env_lo.x = {0.0, x_max};
+  rot_env_hi.y = {0.0, thesis.rotation_envelope_pct / 100.0 * x_max};
+  rot_env_lo.y = {0.0, -thesis.rotation_envelope_pct / 100.0 * x_max};
   rot_bound_hi.label = Fixed(thesis.rotation_bound_deg, 1) + " deg clinical bound";
   rot_bound_hi.color = rot_bound_lo.color = "#9467bd";
   rot_bound_hi.dashed = rot_bound_lo.dashed = true;
-  rot_bound_hi.x = rot_bound_lo.x = {0.0, r_max};
+  rot_bound_hi.x = rot_bound_lo.x = {0.0, x_max};
   rot_bound_hi.y = {thesis.rotation_bound_deg, thesis.rotation_bound_deg};
   rot_bound_lo.y = {-thesis.rotation_bound_deg, -thesis.rotation_bound_deg};
   const bool show_rot_bound = e.max_rotation_error_deg > 0.2 * thesis.rotation_bound_deg;
-  rotation.Add(rot_env_hi);
-  rotation.Add(rot_env_lo);
+  if (against_rotation) {
+    rotation.Add(rot_env_hi);
+    rotation.Add(rot_env_lo);
+  }
   rotation.Add(rot_bound_hi, show_rot_bound);
   rotation.Add(rot_bound_lo, show_rot_bound);
   plots.emplace_back("rotation_error.svg", rotation.Render());

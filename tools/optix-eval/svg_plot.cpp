@@ -66,7 +66,7 @@ std::string SvgPlot::Render() const {
   const double mx = 0.05 * (x1 - x0), my = 0.05 * (y1 - y0);
   x0 -= mx, x1 += mx, y0 -= my, y1 += my;
 
-  const double left = 80, right = 20, top = 40, bottom = 60;
+  const double left = 80, right = 20, top = subtitle.empty() ? 40 : 54, bottom = 60;
   const double pw = width_px - left - right, ph = height_px - top - bottom;
   if (equal_aspect) {
     // Widen the tighter axis so one data unit has the same length on both.
@@ -84,6 +84,10 @@ std::string SvgPlot::Render() const {
   svg << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
   svg << "<text x=\"" << width_px / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">" << Escape(title)
       << "</text>\n";
+  if (!subtitle.empty()) {
+    svg << "<text x=\"" << width_px / 2 << "\" y=\"40\" text-anchor=\"middle\" font-size=\"11\" fill=\"#555\">"
+        << Escape(subtitle) << "</text>\n";
+  }
   // Grid and ticks.
   const double xs = NiceStep(x1 - x0, 8), ys = NiceStep(y1 - y0, 6);
   svg << "<g stroke=\"#e0e0e0\" stroke-width=\"1\">\n";

@@ -19,6 +19,7 @@ struct SvgSeries {
 /// A plot: title, axis labels and series; Render returns the SVG document.
 struct SvgPlot {
   std::string title, x_label, y_label;
+  std::string subtitle;       ///< smaller second line under the title (conditions); empty: none
   std::vector<SvgSeries> series;
   bool equal_aspect = false;  ///< same scale on both axes (trajectories)
   int width_px = 800, height_px = 560;
