@@ -259,7 +259,7 @@ class ProceduralTexture : public FloorTexture {
   }
 
  protected:
-  // Fills tile (tile_texels + 1 square, CV_32F, zero-initialized) whose texel (0, 0) has global index (gi0, gj0).
+  // Fills a square CV_32F canvas (zero-initialized) whose texel (0, 0) has global index (gi0, gj0).
   virtual void RenderTile(std::int64_t gi0, std::int64_t gj0, cv::Mat* tile) const = 0;
   // Reference mean the contrast scales around (the design mean of the kind).
   virtual double design_mean() const = 0;
@@ -276,9 +276,13 @@ class ProceduralTexture : public FloorTexture {
       }
     }
     // Generate outside the lock; two threads may build the same tile, which is harmless (identical content).
+    // Rendered with a margin and cropped: OpenCV's polygon rasterization differs near a clipping border, so the
+    // texels a tile shares with its neighbour must be interior on both canvases to come out identical.
+    constexpr int kMargin = 8;
     const int n = options_.tile_texels + 1;
-    auto tile = std::make_shared<cv::Mat>(n, n, CV_32F, cv::Scalar(0.0));
-    RenderTile(key.tx * options_.tile_texels, key.ty * options_.tile_texels, tile.get());
+    cv::Mat canvas(n + 2 * kMargin, n + 2 * kMargin, CV_32F, cv::Scalar(0.0));
+    RenderTile(key.tx * options_.tile_texels - kMargin, key.ty * options_.tile_texels - kMargin, &canvas);
+    auto tile = std::make_shared<cv::Mat>(canvas(cv::Rect(kMargin, kMargin, n, n)).clone());
     if (options_.contrast != 1.0) {
       const double m = design_mean();
       tile->convertTo(*tile, CV_32F, options_.contrast, m * (1.0 - options_.contrast));

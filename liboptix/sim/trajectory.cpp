@@ -257,6 +257,8 @@ Trajectory MakeTrajectory(const TrajectoryOptions& o) {
       break;
     }
   }
+  // A last rest so that the final untarget falls on a frame (events after the last frame are not written).
+  if (o.events && !t.events().empty() && t.events().back().t_s >= t.duration_s() - 1e-9) t.Dwell(std::max(dwell, 0.5));
   return t;
 }
 
