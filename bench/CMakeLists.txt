@@ -7,3 +7,11 @@ optix_set_warnings(bench_relocalization)
 add_executable(bench_drift bench_drift.cpp)
 target_link_libraries(bench_drift PRIVATE optix optix_sim)
 optix_set_warnings(bench_drift)
+add_executable(bench_calibration bench_calibration.cpp)
+target_link_libraries(bench_calibration PRIVATE optix optix_sim)
+optix_set_warnings(bench_calibration)
+
+# Simulator render speed: ms per 1288x964 frame on one core (README "Simulator").
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE optix_sim)
+optix_set_warnings(bench_render)

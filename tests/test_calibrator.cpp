@@ -156,6 +156,7 @@ TEST_CASE("Intrinsics failure paths give a status and a message", "[calibrator][
 
   SECTION("wrong board size: no board found") {
     IntrinsicsOptions options = BoardOptions(set.board);
+    options.detection.use_sector_based = false;  // the sector-based search for an absent board takes seconds
     options.detection.cols = 10;
     options.detection.rows = 7;
     const IntrinsicsResult result = CalibrateIntrinsics(images, options);
@@ -270,6 +271,7 @@ TEST_CASE("Floor checkerboard gives floor distance and tilt", "[calibrator][floo
   CHECK(result.images[0].reprojection_rms_px < 0.1);
 
   options.detection.cols = 8;  // wrong board
+  options.detection.use_sector_based = false;  // (its search for an absent board takes seconds)
   CHECK(CalibrateFloorBoard({{"floor_board.png", scene.image}}, truth, options).status ==
         CalibrationStatus::kNoTargetFound);
 }

@@ -111,8 +111,8 @@ ChessboardDetection DetectChessboard(const cv::Mat& image, const ChessboardDetec
   auto refine = [&](std::vector<cv::Point2f>* points) {
     int half = options.subpix_half_window_px;
     if (half == 0) {
-      half = static_cast<int>(MinCornerSpacing(*points, options.cols, options.rows) / 3.0);
-      half = std::max(2, std::min(11, half));
+      half = static_cast<int>(MinCornerSpacing(*points, options.cols, options.rows) / 5.0);
+      half = std::max(2, std::min(7, half));
     }
     cv::cornerSubPix(grey, *points, cv::Size(half, half), cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 50, 1e-3));

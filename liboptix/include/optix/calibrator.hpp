@@ -56,7 +56,8 @@ struct ChessboardDetectionOptions {
   /// cv::findChessboardCorners + cornerSubPix when it fails.
   bool use_sector_based = true;
   bool use_classic_fallback = true;
-  /// Half window of cornerSubPix for the classic detector, px; 0 = from the corner spacing (a third of it, 2..11).
+  /// Half window of the final cornerSubPix (both detectors), px; 0 = from the corner spacing (a fifth, 2..7;
+  /// larger windows are biased by perspective and lens curvature).
   int subpix_half_window_px = 0;
 
   bool IsValid(std::string* error) const;
