@@ -11,6 +11,7 @@
 #include <catch2/catch.hpp>
 
 #include <cstdio>
+#include <cmath>
 #include <map>
 
 using namespace optix;
@@ -154,4 +155,70 @@ TEST_CASE("LoopCloser on the in-and-out, oblique and four-points patterns", "[lo
   CheckPattern(sim::TrajectoryKind::kInAndOut);
   CheckPattern(sim::TrajectoryKind::kOblique);
   CheckPattern(sim::TrajectoryKind::kFourPoints);
+}
+
+TEST_CASE("LoopCloser on simulated frames: relocalization after a forced loss and a push", "[loop_closer][sim]") {
+  const CameraCalibration calibration = SimCalibration();
+  sim::TextureOptions texture_options;
+  texture_options.kind = sim::TextureKind::kSpeckle;
+  texture_options.seed = 8;
+  const auto texture = sim::MakeFloorTexture(texture_options);
+  sim::RenderOptions render;
+  render.supersampling = 2;
+  render.max_time_samples = 1;
+  FrameTracker tracker(calibration, FrameTrackerOptions());
+  PoseAccumulatorOptions accumulator_options;
+  accumulator_options.T_base_cam = calibration.T_base_cam;
+  PoseAccumulator accumulator(accumulator_options);
+  LoopCloser closer(calibration, LoopCloserOptions());
+
+  // 240 mm forward in 6 mm steps (mapping), then the lens is covered (black frames) while the base is pushed back
+  // 150 mm and turned 25 degrees, then uncovered over mapped floor.
+  std::vector<SE2> truth;
+  for (int i = 0; i <= 40; ++i) truth.push_back(SE2(0.0, 6.0 * i, 0.0));
+  const int covered_from = static_cast<int>(truth.size());
+  // The camera (200 mm ahead of the base) stays over the mapped strip x = 0 while the base turns.
+  for (int i = 1; i <= 6; ++i) {
+    const double yaw = DegToRad(25.0 * i / 6.0);
+    truth.push_back(SE2(200.0 * std::sin(yaw), 240.0 - 25.0 * i, yaw));
+  }
+  const int uncovered_at = static_cast<int>(truth.size());
+  for (int i = 1; i <= 8; ++i) truth.push_back(truth[uncovered_at - 1] * SE2(0.0, -3.0 * i, 0.0));
+
+  int relocalized_at = -1;
+  LoopCloserResult at_relocalization;
+  for (int i = 0; i < static_cast<int>(truth.size()); ++i) {
+    const SE2 T_world_cam = truth[i] * calibration.T_base_cam;
+    cv::Mat frame = sim::RenderFrame(*texture, calibration, T_world_cam, T_world_cam, render, 500 + i);
+    if (i >= covered_from && i < uncovered_at) frame.setTo(0);
+    const TimestampNs t_ns = static_cast<TimestampNs>(i) * 66000000;
+    const TrackResult track = tracker.Track(frame, t_ns);
+    if (track.status != TrackStatus::kLost) accumulator.AddCameraMotion(track.T_prev_cur);
+    const LoopCloserResult r = closer.Process(tracker.current_features(), accumulator.T_world_base(), track.status, t_ns);
+    if (i < covered_from) REQUIRE(r.localized);
+    if (i >= covered_from && i < uncovered_at) {
+      CHECK(track.status == TrackStatus::kLost);
+      CHECK_FALSE(r.localized);
+    }
+    if (r.relocalized && relocalized_at < 0) {
+      relocalized_at = i;
+      at_relocalization = r;
+      at_relocalization.T_world_base = r.T_world_base;
+    }
+    if (relocalized_at >= 0 && i > relocalized_at) {
+      CHECK(r.localized);
+      CHECK((r.T_world_base.translation_mm() - truth[i].translation_mm()).norm() < 0.5);
+    }
+  }
+  REQUIRE(relocalized_at >= 0);
+  const int frames_to_relocalize = relocalized_at - uncovered_at + 1;
+  const double error_mm = (at_relocalization.T_world_base.translation_mm() - truth[relocalized_at].translation_mm()).norm();
+  const double error_deg = std::abs(RadToDeg(WrapAngleRad(at_relocalization.T_world_base.yaw_rad() - truth[relocalized_at].yaw_rad())));
+  std::printf("relocalization after a forced loss: frame %d after uncovering, error %.4f mm %.4f deg, %d inliers\n",
+              frames_to_relocalize, error_mm, error_deg, at_relocalization.num_inliers);
+  CHECK(frames_to_relocalize <= 2);
+  // Against a thinned map keyframe (200 features) after a 25 degree turn; the yaw error times the 200 mm lever
+  // arm of the camera dominates the base position error.
+  CHECK(error_mm < 0.5);
+  CHECK(error_deg < 0.15);
 }

@@ -105,6 +105,7 @@ class KeyframeMap {
   std::vector<KeyframeCandidate> QueryNear(const Eigen::Vector2d& camera_position_world_mm, double radius_mm) const;
 
   /// The max_candidates keyframes with most appearance votes (and at least min_votes), most votes first.
+  /// Not thread-safe (uses the map's vote scratch space): one query at a time per map.
   std::vector<KeyframeCandidate> QueryAppearance(const cv::Mat& descriptors, int max_candidates, int min_votes) const;
 
   /// Bytes held by keyframes and indexes (approximate), for reports.
