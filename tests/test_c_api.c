@@ -23,15 +23,18 @@ static int g_failures = 0;
     }                                                                             \
   } while (0)
 
-/* Fatal: the rest of the test cannot run. */
-#define REQUIRE(condition)                                                                    \
-  do {                                                                                        \
-    CHECK(condition);                                                                         \
-    if (!(condition)) {                                                                       \
-      fprintf(stderr, "last error: %s\n", optix_last_error());                                \
-      scene_cleanup();                                                                        \
-      return 1;                                                                               \
-    }                                                                                         \
+/* Fatal: the rest of the test cannot run. Evaluates condition once (it may be a call with effects). */
+#define REQUIRE(condition)                                                       \
+  do {                                                                           \
+    const int required_ok = (condition) ? 1 : 0;                                 \
+    ++g_checks;                                                                  \
+    if (!required_ok) {                                                          \
+      ++g_failures;                                                              \
+      fprintf(stderr, "%s:%d: REQUIRE failed: %s\n", __FILE__, __LINE__, #condition); \
+      fprintf(stderr, "last error: %s\n", optix_last_error());                   \
+      scene_cleanup();                                                           \
+      return 1;                                                                  \
+    }                                                                            \
   } while (0)
 
 static int Contains(const char* text, const char* part) { return text != NULL && strstr(text, part) != NULL; }
@@ -276,7 +279,17 @@ int main(void) {
           OPTIX_OK);
   CHECK(result.quit_requested);
   CHECK(!result.has_target);
-  CHECK(fabs(result.x_mm) < 0.01 && fabs(result.y_mm) < 0.01); /* restarted at the origin (empty map) */
+  CHECK(result.distance_mm == 0.0); /* the distance travelled restarts with the reset */
+  /* Saved positions are gone but the keyframe map is kept: the new segment is either relocalized against it
+   * (then the pose is that of frame 10 in the old world) or not yet (then it restarted at the origin). */
+  Truth(10, &x, &y, &yaw);
+  printf("after reset: (%.3f, %.3f) mm %.3f deg, localized %d\n", result.x_mm, result.y_mm, result.yaw_deg,
+         result.localized);
+  if (result.localized) {
+    CHECK(fabs(result.x_mm - x) < 1.0 && fabs(result.y_mm - y) < 1.0 && fabs(result.yaw_deg - yaw) < 0.2);
+  } else {
+    CHECK(fabs(result.x_mm) < 0.01 && fabs(result.y_mm) < 0.01);
+  }
 
   optix_tracker_destroy(tracker);
   free(pixels);
