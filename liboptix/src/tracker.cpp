@@ -257,6 +257,11 @@ std::string Tracker::active_target() const {
   return impl_->target_snapshot;
 }
 
+Guidance Tracker::current_guidance() const {
+  std::lock_guard<std::mutex> lock(impl_->state_mutex);
+  return impl_->loop_closer.CurrentGuidance();
+}
+
 bool Tracker::LoadPoints(const std::string& path, std::string* error) {
   std::lock_guard<std::mutex> lock(impl_->state_mutex);
   try {

@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <csignal>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -45,6 +46,10 @@ void Info(bool quiet, const std::string& message) {
 class SignalWatcher {
  public:
   SignalWatcher() {
+    // A shell starts background jobs with SIGINT ignored, and an ignored signal never reaches sigwait: take the
+    // default disposition back (it never fires while blocked).
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
     sigemptyset(&set_);
     sigaddset(&set_, SIGINT);
     sigaddset(&set_, SIGTERM);
@@ -365,19 +370,28 @@ int RunTrack(const TrackAppOptions& options) {
     }
     if (processed == 0) first_t_ns = frame.t_ns;
 
-    // Commands: scheduled events for this frame, then live ones, all applied before the frame is tracked.
-    due.clear();
-    schedule.TakeDue(frame.index, &due);
+    // Live commands: applied before this frame is tracked (a save stores the last tracked frame).
     if (inbox) {
       std::lock_guard<std::mutex> lock(inbox->mutex);
-      due.insert(due.end(), inbox->commands.begin(), inbox->commands.end());
+      for (const Command& command : inbox->commands) tracker->Submit(command);
       inbox->commands.clear();
       for (const std::string& message : inbox->errors) Warn(message);
       inbox->errors.clear();
     }
-    for (const Command& command : due) tracker->Submit(command);
-
-    const TrackerResult result = tracker->Process(frame);
+    TrackerResult result = tracker->Process(frame);
+    // Events of frame N: applied once frame N is tracked and before its row is written, so `N save A` stores the
+    // pose and view of frame N (as optix-eval and the simulator's ground truth read it) and `N target A` shows
+    // in row N.
+    due.clear();
+    if (schedule.TakeDue(frame.index, &due) > 0) {
+      for (const Command& command : due) tracker->Submit(command);
+      const std::vector<CommandOutcome> applied = tracker->ApplyPendingCommands();
+      for (const CommandOutcome& outcome : applied) {
+        if (outcome.command.type == CommandType::kQuit) result.quit_requested = true;
+      }
+      result.commands.insert(result.commands.end(), applied.begin(), applied.end());
+      result.guidance = tracker->current_guidance();
+    }
     const TimestampNs done_ns = SteadyNowNs();
     ReportOutcomes(result.commands, frame.index, options.quiet);
     ++processed;

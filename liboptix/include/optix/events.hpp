@@ -3,7 +3,8 @@
 //   live commands (optix-track --commands -):   COMMAND [NAME]          e.g. "save bed_head"
 //   event files   (optix-track --events FILE):  FRAME COMMAND [NAME]    e.g. "120 target bed_head"
 //
-// FRAME is the 0-based input frame index before which the command is applied. '#' starts a comment; blank lines
+// FRAME is the 0-based input frame index the command belongs to; optix-track applies it once that frame is
+// tracked and before its output row is written, so "0 save A" stores the pose and view of frame 0. '#' starts a comment; blank lines
 // are ignored; words are separated by spaces or tabs; commands are case-insensitive, names are not.
 // Commands: save NAME, target NAME, untarget, delete NAME, reset, quit.
 // A malformed line is an error naming the file (or "commands") and the line number.
@@ -35,7 +36,7 @@ struct Command {
 
 /// A command scheduled before a given frame (event files).
 struct ScheduledCommand {
-  std::int64_t frame = 0;  ///< 0-based input frame index; applied before that frame is tracked
+  std::int64_t frame = 0;  ///< 0-based input frame index the command belongs to
   Command command;
   int line = 0;  ///< 1-based line in the file it came from
 };

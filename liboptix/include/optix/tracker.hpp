@@ -144,6 +144,9 @@ class Tracker {
   std::vector<SavedPositionInfo> saved_positions() const;
   /// Active target name, empty when none.
   std::string active_target() const;
+  /// Guidance from the last processed pose to the active target (e.g. after ApplyPendingCommands changed the
+  /// target between frames). Takes the state lock.
+  Guidance current_guidance() const;
 
   // ---- Persistence: any thread ----
 
