@@ -20,7 +20,7 @@ optix_log "rendering: terrazzo floor, oblique repositioning pattern (translate +
   --threads "$OPTIX_JOBS" --quiet
 optix_log "tracking with optix-track (mode optix)"
 "$tools/optix-track/optix-track" --calib "$out/sequence/calib.yaml" --input "$out/sequence/frame_%06d.png" \
-  --events "$out/sequence/events.txt" --output "$out/poses.csv" --quiet
+  --events "$out/sequence/events.txt" --fps 15 --output "$out/poses.csv" --quiet
 
 final_pose() {  # last data row of a CSV: x_mm, y_mm, yaw_deg
   tail -n 1 "$1" | awk -F, '{printf "x = %9.3f mm   y = %9.3f mm   yaw = %8.4f deg", $3, $4, $5}'
