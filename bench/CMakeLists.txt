@@ -15,8 +15,3 @@ optix_set_warnings(bench_calibration)
 add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE optix_sim)
 optix_set_warnings(bench_render)
-
-# Simulator render speed: ms per 1288x964 frame on one core (README "Simulator").
-add_executable(bench_render bench_render.cpp)
-target_link_libraries(bench_render PRIVATE optix_sim)
-optix_set_warnings(bench_render)
