@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 namespace optix::detail {
 
@@ -33,16 +35,32 @@ cv::Mat Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma,
     cv::boxFilter(num, num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
     cv::boxFilter(den, den, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
   }
+  cv::Mat local(smooth.size(), CV_32F);
+  std::vector<float> levels;
+  levels.reserve(static_cast<std::size_t>(local.total() / 64 + 1));
+  for (int v = 0; v < local.rows; ++v) {
+    const float* pn = num.ptr<float>(v);
+    const float* pd = den.ptr<float>(v);
+    const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
+    float* pl = local.ptr<float>(v);
+    for (int u = 0; u < local.cols; ++u) {
+      pl[u] = pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
+      if (pm[u] && (u % 8) == 0 && (v % 8) == 0) levels.push_back(pl[u]);
+    }
+  }
+  // Specular hot spots of the light are fixed in the image and far brighter than the floor around them: their
+  // pixels (local mean well above the image's typical level) are marked unusable (-1) instead of being aligned.
+  float bright = std::numeric_limits<float>::max();
+  if (!levels.empty()) {
+    std::nth_element(levels.begin(), levels.begin() + levels.size() / 2, levels.end());
+    bright = 1.35f * levels[levels.size() / 2];
+  }
   cv::Mat out(smooth.size(), CV_32F);
   for (int v = 0; v < out.rows; ++v) {
     const float* ps = smooth.ptr<float>(v);
-    const float* pn = num.ptr<float>(v);
-    const float* pd = den.ptr<float>(v);
+    const float* pl = local.ptr<float>(v);
     float* po = out.ptr<float>(v);
-    for (int u = 0; u < out.cols; ++u) {
-      const float local = pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
-      po[u] = local > 1.0f ? 100.0f * ps[u] / local : 0.0f;
-    }
+    for (int u = 0; u < out.cols; ++u) po[u] = pl[u] > 1.0f && pl[u] < bright ? 100.0f * ps[u] / pl[u] : -1.0f;
   }
   return out;
 }
@@ -100,7 +118,8 @@ void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat
           bool saturated = false;
           for (int dv = -1; dv <= 1 && !saturated; ++dv)
             for (int du = -1; du <= 1; ++du)
-              if (key_rectified.at<unsigned char>(v + dv, u + du) >= sat) saturated = true;
+              if (key_rectified.at<unsigned char>(v + dv, u + du) >= sat || smooth.at<float>(v + dv, u + du) < 0.0f)
+                saturated = true;
           if (!saturated) candidates.emplace_back(g2, cv::Point(u, v));
         }
       }
@@ -165,6 +184,7 @@ PhotometricAligner::Result PhotometricAligner::Align(const cv::Mat& cur_rectifie
       const double fu = u - u0, fv = v - v0;
       const float* s0 = smooth.ptr<float>(v0);
       const float* s1 = smooth.ptr<float>(v0 + 1);
+      if (s0[u0] < 0.0f || s0[u0 + 1] < 0.0f || s1[u0] < 0.0f || s1[u0 + 1] < 0.0f) continue;  // hot spot
       sampled[i] = static_cast<float>((1.0 - fv) * ((1.0 - fu) * s0[u0] + fu * s0[u0 + 1]) +
                                       fv * ((1.0 - fu) * s1[u0] + fu * s1[u0 + 1]));
       used[i] = 1;
