@@ -244,3 +244,34 @@ TEST_CASE("invalid render options are rejected with the field name", "[sim][rend
   bad.floor_distance_mm = -1.0;
   CHECK_THROWS_AS(RenderFrame(grey, bad, SE2(), SE2(), RenderOptions(), 1), std::invalid_argument);
 }
+
+TEST_CASE("motion blur smears along the motion; interleaved sampling matches the full product", "[sim][renderer]") {
+  const CameraCalibration calib = MildLens();
+  const FloorCamera camera(calib);
+  Eigen::Vector2d p_cam;
+  REQUIRE(camera.PixelToFloor(Eigen::Vector2d(120.0, 90.0), &p_cam));
+  const SE2 start = SE2::FromMmDeg(0.0, 0.0, 0.0), end = SE2::FromMmDeg(4.0, 0.0, 0.0);  // ~7.5 px along +u
+  const DotTexture dot({{SE2::Interpolate(start, end, 0.5) * p_cam, 0.8, 1.0}}, 0.0);
+  RenderOptions options;
+  options.full_well_electrons = 0.0;
+  options.optics_blur_sigma_px = 0.0;
+  options.vignetting = 0.0;
+  options.max_time_samples = 16;
+  options.max_samples_per_pixel = 0;
+  const cv::Mat full = RenderFrame(dot, calib, start, end, options, 1);
+  options.max_samples_per_pixel = 27;
+  const cv::Mat interleaved = RenderFrame(dot, calib, start, end, options, 1);
+  cv::Mat full_f, inter_f;
+  full.convertTo(full_f, CV_32F);
+  interleaved.convertTo(inter_f, CV_32F);
+  const cv::Rect box(95, 75, 50, 30);
+  const cv::Moments a = cv::moments(full_f(box)), b = cv::moments(inter_f(box));
+  // Elongated along u: second moment along u much larger than along v.
+  CHECK(a.mu20 > 3.0 * a.mu02);
+  // The blurred dot's centroid is the mid-exposure position (the camera moves +u, the floor point moves -u).
+  Eigen::Vector2d mid;
+  REQUIRE(camera.FloorToPixel(p_cam, &mid));
+  CHECK(std::abs(box.x + a.m10 / a.m00 - mid.x()) < 0.1);
+  CHECK(std::abs(box.x + b.m10 / b.m00 - mid.x()) < 0.15);
+  CHECK(std::abs(a.m00 - b.m00) / a.m00 < 0.05);
+}

@@ -27,6 +27,7 @@ bool RenderOptions::IsValid(std::string* error) const {
   if (supersampling < 1 || supersampling > 16) return fail("supersampling must be in [1, 16]");
   if (max_time_samples < 1 || max_time_samples > 64) return fail("max_time_samples must be in [1, 64]");
   if (!(max_blur_step_px > 0.0)) return fail("max_blur_step_px must be positive");
+  if (max_samples_per_pixel < 0) return fail("max_samples_per_pixel must be >= 0");
   if (!(optics_blur_sigma_px >= 0.0 && optics_blur_sigma_px <= 20.0))
     return fail("optics_blur_sigma_px must be in [0, 20]");
   if (!(vignetting >= 0.0 && vignetting < 1.0)) return fail("vignetting must be in [0, 1)");
@@ -251,7 +252,8 @@ SampleTransform MakeTransform(const FloorCamera& camera, const SE2& T_world_cam)
 // Mean reflectance per pixel over its samples and time samples. Invalid samples count as black; *all_valid (when
 // given) marks pixels all of whose samples saw the floor.
 void IntegrateReflectance(const FloorTexture& texture, const RayTable& rays,
-                          const std::vector<SampleTransform>& transforms, int threads, cv::Mat* reflectance) {
+                          const std::vector<SampleTransform>& transforms, int threads, int stride,
+                          cv::Mat* reflectance) {
   const int width = rays.width, height = rays.height, ss = rays.ss;
   const int cols = width * ss;
   const int nt = static_cast<int>(transforms.size());
@@ -262,38 +264,52 @@ void IntegrateReflectance(const FloorTexture& texture, const RayTable& rays,
     std::vector<float> values(per_row);
     std::vector<unsigned char> valid(per_row);
     for (int v = row_begin; v < row_end; ++v) {
-      // Samples grouped per pixel: index ((u * ss + sj) * ss + si) * nt + k.
+      // Samples grouped per pixel: flag index ((u * ss + sj) * ss + si) * nt + k. Only samples that see the floor
+      // are looked up, compacted in that same order.
+      std::size_t count = 0;
       for (int u = 0; u < width; ++u) {
         for (int sj = 0; sj < ss; ++sj) {
           const std::size_t table_row = static_cast<std::size_t>(v * ss + sj) * cols;
           for (int si = 0; si < ss; ++si) {
             const float rx = rays.x[table_row + u * ss + si], ry = rays.y[table_row + u * ss + si];
             const std::size_t base = ((static_cast<std::size_t>(u) * ss + sj) * ss + si) * nt;
+            const int s_index = sj * ss + si;
             for (int k = 0; k < nt; ++k) {
+              // Interleaving (stride > 1): spatial sample s is evaluated at times k with (s + k) % stride == 0.
+              if ((s_index + k) % stride != 0) {
+                valid[base + k] = 2;  // skipped
+                continue;
+              }
               const SampleTransform& t = transforms[static_cast<std::size_t>(k)];
               const double denominator = t.n.x() * rx + t.n.y() * ry + t.n.z();
               if (!(denominator > 1e-9)) {  // NaN rays fail here too
                 valid[base + k] = 0;
-                xs[base + k] = ys[base + k] = 0.0;
                 continue;
               }
               const double s = t.d / denominator;
               valid[base + k] = 1;
-              xs[base + k] = t.t_x + s * (t.a_x.x() * rx + t.a_x.y() * ry + t.a_x.z());
-              ys[base + k] = t.t_y + s * (t.a_y.x() * rx + t.a_y.y() * ry + t.a_y.z());
+              xs[count] = t.t_x + s * (t.a_x.x() * rx + t.a_x.y() * ry + t.a_x.z());
+              ys[count] = t.t_y + s * (t.a_y.x() * rx + t.a_y.y() * ry + t.a_y.z());
+              ++count;
             }
           }
         }
       }
-      texture.Sample(xs.data(), ys.data(), static_cast<int>(per_row), values.data());
+      texture.Sample(xs.data(), ys.data(), static_cast<int>(count), values.data());
       float* out = reflectance->ptr<float>(v);
       const int per_pixel = ss * ss * nt;
-      const float inv = 1.0f / static_cast<float>(per_pixel);
+      std::size_t next = 0;
       for (int u = 0; u < width; ++u) {
         float sum = 0.0f;
+        int used = 0;
         const std::size_t base = static_cast<std::size_t>(u) * per_pixel;
-        for (int s = 0; s < per_pixel; ++s) sum += valid[base + s] ? values[base + s] : 0.0f;
-        out[u] = sum * inv;
+        for (int s = 0; s < per_pixel; ++s) {
+          const unsigned char flag = valid[base + s];
+          if (flag == 2) continue;
+          ++used;
+          if (flag == 1) sum += values[next++];
+        }
+        out[u] = used > 0 ? sum / static_cast<float>(used) : 0.0f;
       }
     }
   });
@@ -322,7 +338,7 @@ cv::Mat RenderReflectance(const FloorTexture& texture, const CameraCalibration& 
   const FloorCamera camera(calib);
   const auto rays = GetRayTable(calib, supersampling, threads);
   cv::Mat reflectance;
-  IntegrateReflectance(texture, *rays, {MakeTransform(camera, T_world_cam)}, threads, &reflectance);
+  IntegrateReflectance(texture, *rays, {MakeTransform(camera, T_world_cam)}, threads, 1, &reflectance);
   for (int v = 0; v < reflectance.rows; ++v)
     for (int u = 0; u < reflectance.cols; ++u)
       if (!rays->pixel_valid[static_cast<std::size_t>(v) * reflectance.cols + u])
@@ -359,8 +375,12 @@ cv::Mat RenderFrame(const FloorTexture& texture, const CameraCalibration& calib_
     const double fraction = (k + 0.5) / nt;  // box shutter, stratified in time
     transforms.push_back(MakeTransform(camera, SE2::Interpolate(T_world_cam_start, T_world_cam_end, fraction)));
   }
+  const int spatial = options.supersampling * options.supersampling;
+  int stride = 1;
+  if (options.max_samples_per_pixel > 0 && spatial * nt > options.max_samples_per_pixel)
+    stride = std::min(nt, (spatial * nt + options.max_samples_per_pixel - 1) / options.max_samples_per_pixel);
   cv::Mat signal;
-  IntegrateReflectance(texture, *rays, transforms, options.threads, &signal);
+  IntegrateReflectance(texture, *rays, transforms, options.threads, stride, &signal);
 
   if (!options.occluder_alpha.empty()) {
     cv::Mat one_minus;

@@ -35,6 +35,9 @@ struct RenderOptions {
   /// between two of them; at most max_time_samples (1 disables motion blur: the mid-exposure pose is used).
   int max_time_samples = 8;
   double max_blur_step_px = 0.75;
+  /// Cap on samples per pixel (space x time). Beyond it, each time sample uses an interleaved subset of the spatial
+  /// samples (every spatial sample still sees the exposure evenly): faster motion blur, slightly noisier. 0 = none.
+  int max_samples_per_pixel = 27;
   /// Optics blur (defocus + lens PSF) as a Gaussian, px; 0 disables.
   double optics_blur_sigma_px = 0.5;
   /// Ring-light vignetting: fraction of illumination lost at the image corner (radial falloff ~ r^2, r^4); 0 off.
