@@ -13,7 +13,7 @@
 //   occluded   realistic + a drape over 30 % of the view
 //
 // Usage: bench_drift [--size WxH] [--fps F] [--speed MM_S] [--length MM] [--patterns "a b"] [--textures "a b"]
-//                    [--conditions "clean realistic occluded"] [--threads N]
+//                    [--conditions "clean realistic occluded"] [--threads N] [--estimate-tilt on|off]
 // Defaults keep the run to a few minutes on a laptop core: 644x482, 8 fps, 60 mm/s, 400 mm paths.
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/disturbances.hpp"
@@ -44,6 +44,7 @@ struct Args {
   std::vector<std::string> textures = {"terrazzo", "speckle"};
   std::vector<std::string> conditions = {"clean", "realistic"};
   int threads = 2;
+  bool estimate_tilt = false;  // optix mode: FrameTrackerOptions::estimate_tilt
 };
 
 std::vector<std::string> Split(const std::string& text) {
@@ -80,6 +81,8 @@ bool Parse(int argc, char** argv, Args* args) {
       args->textures = Split(value);
     } else if (flag == "--conditions") {
       args->conditions = Split(value);
+    } else if (flag == "--estimate-tilt") {
+      args->estimate_tilt = value == "on";
     } else if (flag == "--threads") {
       args->threads = std::atoi(value.c_str());
     } else {
@@ -121,7 +124,8 @@ int main(int argc, char** argv) {
   Args args;
   if (!Parse(argc, argv, &args)) {
     std::cerr << "usage: bench_drift [--size WxH] [--fps F] [--speed MM_S] [--length MM] [--patterns \"a b\"]\n"
-                 "                   [--textures \"a b\"] [--conditions \"clean realistic occluded\"] [--threads N]\n";
+                 "                   [--textures \"a b\"] [--conditions \"clean realistic occluded\"] [--threads N]\n"
+                 "                   [--estimate-tilt on|off]\n";
     return 2;
   }
   const CameraCalibration nominal = ThesisCamera(args.width, args.height);
@@ -198,6 +202,7 @@ int main(int argc, char** argv) {
         for (TrackerMode mode : modes) {
           FrameTrackerOptions options;
           options.mode = mode;
+          options.estimate_tilt = args.estimate_tilt;
           trackers.emplace_back(calibration, options);
         }
         std::vector<RunResult> results(modes.size());
