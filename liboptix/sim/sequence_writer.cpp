@@ -99,6 +99,7 @@ nlohmann::ordered_json ManifestJson(const SequenceOptions& o, const SequenceSumm
   j["render"] = {{"supersampling", r.supersampling},
                  {"max_time_samples", r.max_time_samples},
                  {"max_blur_step_px", r.max_blur_step_px},
+                 {"max_samples_per_pixel", r.max_samples_per_pixel},
                  {"optics_blur_sigma_px", r.optics_blur_sigma_px},
                  {"vignetting", r.vignetting},
                  {"white_level_dn", r.white_level_dn},

@@ -131,6 +131,9 @@ int main(int argc, char** argv) {
   ren->add_option("--supersampling", o.render.supersampling, "Samples per pixel per axis")->capture_default_str();
   ren->add_option("--max-time-samples", o.render.max_time_samples, "Motion blur time samples at most (1: off)")
       ->capture_default_str();
+  ren->add_option("--max-samples-per-pixel", o.render.max_samples_per_pixel,
+                  "Cap on space x time samples per pixel; beyond it motion-blur samples interleave (0: no cap)")
+      ->capture_default_str();
   ren->add_option("--blur-sigma", o.render.optics_blur_sigma_px, "Optics blur, Gaussian sigma px (0: off)")
       ->capture_default_str();
   ren->add_option("--vignetting", o.render.vignetting, "Ring-light illumination loss at the image corner, 0..1")
