@@ -54,8 +54,8 @@ missing=0
     echo '```text'
     "$exe" --help 2>&1 | sed "s|$exe|$tool|g" || true
     echo '```'
-    # Subcommands: the lines after "SUBCOMMANDS:" up to the next blank line, first word of each.
-    subcommands=$("$exe" --help 2>&1 | awk '/^SUBCOMMANDS:/ { on = 1; next } on && NF == 0 { on = 0 } on { print $1 }')
+    # Subcommands: the lines after "Subcommands:" (CLI11 2.x; "SUBCOMMANDS:" in 1.x) up to the next blank line, first word of each.
+    subcommands=$("$exe" --help 2>&1 | awk '/^(SUBCOMMANDS|Subcommands):/ { on = 1; next } on && NF == 0 { on = 0 } on { print $1 }')
     for sub in $subcommands; do
       echo
       echo "### $tool $sub"
