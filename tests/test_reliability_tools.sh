@@ -1,0 +1,125 @@
+#!/usr/bin/env bash
+# Bad-input audit of optix-track (docs/reliability.md): every case runs the tool and checks the documented exit
+# code and a one-line message naming the file and the problem, or the tracking status the frames must give.
+# Cases already covered by test_optix_track / test_points_file / test_events are not repeated here.
+# Usage: test_reliability_tools.sh OPTIX_TRACK OPTIX_SIM   (needs ffmpeg for the colour/16-bit/black images)
+set -u
+TRACK="$(realpath "$1")"
+SIM="$(realpath "$2")"
+W="$(mktemp -d /tmp/optix_rel_tools.XXXXXX)"
+trap 'rm -rf "$W"' EXIT
+cd "$W" || exit 1
+failures=0
+fail() {
+  echo "FAIL: $*" >&2
+  failures=$((failures + 1))
+}
+
+# run EXPECTED_RC 'REGEX' ARGS...: the tool's exit code and its stderr; the error must be exactly one line.
+run() {
+  local expected="$1" regex="$2"
+  shift 2
+  "$TRACK" --quiet "$@" </dev/null >out.txt 2>err.txt
+  local rc=$?
+  if [[ $rc -ne $expected ]]; then fail "optix-track $* -> exit $rc, expected $expected: $(cat err.txt)"; return; fi
+  if [[ -n "$regex" ]]; then
+    local line
+    line="$(grep 'optix-track: error' err.txt)"
+    grep -Eq -- "$regex" <<<"$line" || fail "optix-track $*: message '$line' does not match '$regex'"
+    [[ $(grep -c 'optix-track: error' err.txt) -eq 1 ]] || fail "optix-track $*: not one error line: $(cat err.txt)"
+  fi
+}
+
+"$SIM" --out seq --size 322x241 --max-frames 12 --supersampling 1 --max-time-samples 1 --quiet ||
+  { echo "optix-sim failed" >&2; exit 1; }
+CAL=(--calib seq/calib.yaml)
+PAT=(--input "seq/frame_%06d.png")
+
+# --- calibration: corrupt, empty, a directory (missing and wrong size: test_optix_track) -> 4
+printf 'camera_matrix: [1, 2\n' >corrupt.yaml
+run 4 'corrupt\.yaml: .*(valid|parse|corrupt)' --calib corrupt.yaml "${PAT[@]}"
+: >empty.yaml
+run 4 'empty\.yaml: file is empty' --calib empty.yaml "${PAT[@]}"
+sed '/^floor_distance_mm:/d' seq/calib.yaml >nofloor.yaml
+run 4 'nofloor\.yaml: .*floor' --calib nofloor.yaml "${PAT[@]}"
+sed 's/^floor_distance_mm: .*/floor_distance_mm: .nan/' seq/calib.yaml >nanfloor.yaml
+run 4 'nanfloor\.yaml: .*floor_distance_mm' --calib nanfloor.yaml "${PAT[@]}"
+
+# --- inputs -> 3: empty directory, pattern matching nothing, missing pattern directory, truncated image, corrupt
+# and truncated video
+mkdir emptydir
+run 3 'emptydir: directory holds no images' "${CAL[@]}" --input emptydir
+run 3 'seq/nothing_%06d\.png: no image' "${CAL[@]}" --input 'seq/nothing_%06d.png'
+run 3 'nodir/f_%06d\.png: directory nodir .*does not exist' "${CAL[@]}" --input 'nodir/f_%06d.png'
+mkdir trunc && head -c 3000 seq/frame_000000.png >trunc/a.png
+run 3 'trunc/a\.png: cannot read image' "${CAL[@]}" --input trunc
+printf 'this is not a video' >bad.avi
+run 3 'bad\.avi: cannot open as a video' "${CAL[@]}" --input bad.avi
+ffmpeg -loglevel error -y -framerate 8 -i seq/frame_%06d.png -c:v ffv1 full.avi
+head -c 2000 full.avi >cut.avi
+"$TRACK" --quiet "${CAL[@]}" --input cut.avi </dev/null >out.txt 2>err.txt
+rc=$?
+# A video cut inside its header cannot be opened (3); one cut later ends early: never a crash, never exit 1.
+[[ $rc -eq 0 || $rc -eq 3 ]] || fail "truncated video: exit $rc: $(cat err.txt)"
+
+# --- pixel formats: colour and 16-bit grey images are converted, tracked like grey 8-bit
+for fmt in rgb24 gray16be; do
+  mkdir "$fmt"
+  for i in 0 1 2 3 4 5; do ffmpeg -loglevel error -y -i "seq/frame_00000$i.png" -pix_fmt "$fmt" "$fmt/f_$i.png"; done
+  run 0 '' "${CAL[@]}" --input "$fmt"
+  [[ $(grep -c ',ok,' out.txt) -eq 6 ]] || fail "$fmt frames not all tracked ok: $(cat out.txt)"
+done
+
+# --- numeric options: NaN / Inf / absurd -> 2 naming the option
+for opt in "--fps nan" "--fps inf" "--fps 1e30" "--slow-ms nan" "--duration inf" "--duration nan" \
+  "--exposure-us nan" "--gain-db inf" "--max-frames -1" "--timeout-ms 0" "--buffers 1000"; do
+  # shellcheck disable=SC2086
+  run 2 "${opt%% *}" "${CAL[@]}" "${PAT[@]}" $opt
+done
+
+# --- points files at the tool: other calibration, newer version, truncated -> 3 naming the file
+"$TRACK" --quiet "${CAL[@]}" "${PAT[@]}" --events <(echo "3 save A") --points p.json >/dev/null 2>err.txt ||
+  fail "saving a point: $(cat err.txt)"
+sed 's/^floor_distance_mm: .*/floor_distance_mm: 1.2e+02/' seq/calib.yaml >other.yaml
+run 3 "p\.json'?: recorded with another calibration" --calib other.yaml "${PAT[@]}" --points p.json
+sed 's/"version": *1/"version": 99/' p.json >newer.json
+run 3 "newer\.json'?: written by a newer OPTIX" "${CAL[@]}" "${PAT[@]}" --points newer.json
+head -c 2000 p.json >cut.json
+run 3 "cut\.json'?: not valid JSON" "${CAL[@]}" "${PAT[@]}" --points cut.json
+cmp -s <(head -c 2000 p.json) cut.json || fail "a refused points file was modified"
+
+# --- live commands: unknown command and unknown target are one-line warnings; tracking goes on (exit 0)
+printf 'target NOPE\nfly away\n' | "$TRACK" --quiet "${CAL[@]}" "${PAT[@]}" --commands - >out.txt 2>err.txt
+rc=$?
+[[ $rc -eq 0 ]] || fail "live commands: exit $rc"
+grep -q "commands:2: unknown command 'fly'" err.txt || fail "unknown live command not reported: $(cat err.txt)"
+grep -q "no saved position 'NOPE'" err.txt || fail "unknown target not reported: $(cat err.txt)"
+[[ $(grep -c '^[0-9]' out.txt) -eq 12 ]] || fail "live commands: not every frame written"
+"$TRACK" --quiet "${CAL[@]}" "${PAT[@]}" --events <(echo "2 target NOPE") >out.txt 2>err.txt ||
+  fail "unknown target in events: exit $?"
+grep -q "frame 2: target failed: .*no saved position 'NOPE'" err.txt || fail "event target not reported: $(cat err.txt)"
+
+# --- black, saturated, uniform and textureless (heavily blurred) frames: status lost, the pose is held (no
+# jump), tracking resumes on the floor afterwards
+mkdir bad
+for i in 0 1 2 3 4 5; do cp "seq/frame_00000$i.png" "bad/f_0$i.png"; done
+f=seq/frame_000006.png
+ffmpeg -loglevel error -y -i $f -vf "format=gray,geq=lum='0'" bad/f_10.png
+ffmpeg -loglevel error -y -i $f -vf "format=gray,geq=lum='255'" bad/f_11.png
+ffmpeg -loglevel error -y -i $f -vf "format=gray,geq=lum='128'" bad/f_12.png
+ffmpeg -loglevel error -y -i $f -vf "format=gray,gblur=sigma=40" bad/f_13.png
+for i in 6 7 8 9; do cp "seq/frame_00000$i.png" "bad/f_2$i.png"; done
+run 0 '' "${CAL[@]}" --input bad
+# columns: frame,t_s,x_mm,y_mm,yaw_deg,status,...
+awk -F, 'NR > 1 && $1 >= 6 && $1 <= 9 && $6 != "lost" { print "frame " $1 " status " $6; bad = 1 }
+         NR > 1 && $1 >= 6 && $1 <= 9 && ($3 != hx || $4 != hy || $5 != hyaw) { print "frame " $1 " moved"; bad = 1 }
+         NR > 1 && $1 == 5 { hx = $3; hy = $4; hyaw = $5 }
+         NR > 1 && $1 >= 10 && $6 == "ok" { resumed = 1 }
+         END { if (!resumed) print "never resumed"; exit bad || !resumed }' out.txt >awk.txt ||
+  fail "bad frames: $(cat awk.txt)"
+
+if [[ $failures -ne 0 ]]; then
+  echo "$failures failure(s)" >&2
+  exit 1
+fi
+echo "all reliability tool cases passed"
