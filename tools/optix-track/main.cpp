@@ -3,7 +3,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <string>
 
@@ -26,6 +28,15 @@ int main(int argc, char** argv) {
       "optix-track"};
   app.set_version_flag("--version", std::string("optix-track ") + OPTIX_TRACK_VERSION);
   app.get_formatter()->column_width(30);
+  // CLI11's range checks let NaN through (every comparison with NaN is false): refuse NaN and Inf first.
+  const CLI::Validator finite(
+      [](std::string& text) {
+        char* end = nullptr;
+        const double value = std::strtod(text.c_str(), &end);
+        return end != text.c_str() && !std::isfinite(value) ? "value " + text + " is not a finite number"
+                                                            : std::string();
+      },
+      "FINITE");
 
   app.add_option("--calib", options.calib_path, "Calibration file (OpenCV YAML with the floor keys)")->required();
   app.add_option("--input", options.input, "SOURCE: video, image pattern or directory, v4l2:N, aravis:[ID]")
@@ -56,7 +67,8 @@ int main(int argc, char** argv) {
   app.add_option("--fps", options.capture.fps,
                  "Files: frame rate for timestamps (default: the video's own, 30 for images). Cameras: requested "
                  "frame rate")
-      ->check(CLI::Range(0.0, 10000.0));
+      ->check(CLI::Range(0.0, 10000.0))
+      ->check(finite);
   app.add_flag("--display", options.display,
                "Live guidance window; keys: s save, 1-9 target, u untarget, r reset, q quit");
   app.add_option("--render", options.render_path,
@@ -66,8 +78,10 @@ int main(int argc, char** argv) {
 
   auto* camera = app.add_option_group("Camera", "Live sources (v4l2, aravis)");
   camera->add_option("--exposure-us", options.capture.exposure_us, "Exposure time, us (0: camera setting)")
-      ->check(CLI::NonNegativeNumber);
-  camera->add_option("--gain-db", options.capture.gain_db, "Gain, dB (negative: camera setting)");
+      ->check(CLI::NonNegativeNumber)
+      ->check(finite);
+  camera->add_option("--gain-db", options.capture.gain_db, "Gain, dB (negative: camera setting)")
+      ->check(finite);
   camera->add_option("--width", options.capture.width, "Requested image width, px (0: camera setting)")
       ->check(CLI::NonNegativeNumber);
   camera->add_option("--height", options.capture.height, "Requested image height, px (0: camera setting)")
@@ -79,11 +93,13 @@ int main(int argc, char** argv) {
 
   auto* run = app.add_option_group("Run", "Limits and testing aids");
   run->add_option("--duration", options.duration_s, "Stop after this many seconds (0: no limit)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::NonNegativeNumber)
+      ->check(finite);
   run->add_option("--max-frames", options.max_frames, "Stop after this many processed frames (0: no limit)")
       ->check(CLI::NonNegativeNumber);
   run->add_option("--slow-ms", options.slow_ms, "Spend this long extra per frame (simulates a slow tracker), ms")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::NonNegativeNumber)
+      ->check(finite);
 
   try {
     app.parse(argc, argv);
