@@ -14,6 +14,7 @@ add_library(optix_core STATIC
   src/atomic_file.cpp
   src/trajectory_metrics.cpp
   src/trajectory_io.cpp
+  src/events.cpp
   src/optotrak.cpp
   src/guidance.cpp
 )
@@ -42,7 +43,6 @@ add_library(optix STATIC
   src/detail/mini_yaml.cpp
   src/frame_source.cpp
   src/frame_mailbox.cpp
-  src/events.cpp
   src/tracker.cpp
   src/detail/base64.cpp
   src/pose_graph.cpp

@@ -192,10 +192,10 @@ TEST_CASE("Events files", "[trajectory_io]") {
   CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("a.txt", "10 jump\n")); }).find("a.txt:1: unknown") !=
         std::string::npos);
   CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("b.txt", "\n10 save\n")); })
-            .find("b.txt:2: 'save' needs exactly one NAME") != std::string::npos);
-  CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("c.txt", "x save A\n")); }).find("frame 'x'") !=
+            .find("b.txt:2: 'save' takes exactly one NAME") != std::string::npos);
+  CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("c.txt", "x save A\n")); }).find("c.txt:1: expected a frame number (0-based integer) first, got 'x'") !=
         std::string::npos);
-  CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("d.txt", "5 reset now\n")); }).find("takes no NAME") !=
+  CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("d.txt", "5 reset now\n")); }).find("d.txt:1: 'reset' takes no argument") !=
         std::string::npos);
   CHECK(ErrorOf([&] { optix::ReadTrajectoryEvents(dir.Write("e.txt", "5\n")); }).find("missing command") !=
         std::string::npos);

@@ -1,6 +1,8 @@
 // Trajectory and events files (see trajectory_io.hpp).
 #include "optix/trajectory_io.hpp"
 
+#include "optix/events.hpp"
+
 #include "detail/text_fields.hpp"
 
 #include <algorithm>
@@ -213,37 +215,19 @@ std::vector<TrajectorySample> ReadTrajectory(const std::string& path, Trajectory
 }
 
 std::vector<TrajectoryEvent> ReadTrajectoryEvents(const std::string& path) {
-  std::ifstream in = OpenForRead(path);
-  std::string line;
-  std::size_t line_no = 0;
+  // One parser for the events format: optix-track's (events.hpp).
+  std::vector<ScheduledCommand> scheduled;
+  std::string error;
+  if (!LoadEventsFile(path, &scheduled, &error)) throw TrajectoryIoError(error);
   std::vector<TrajectoryEvent> events;
-  while (std::getline(in, line)) {
-    ++line_no;
-    StripCarriageReturn(&line);
-    const std::size_t hash = line.find('#');
-    const std::string trimmed = Trim(hash == std::string::npos ? line : line.substr(0, hash));
-    if (trimmed.empty()) continue;
-    const std::vector<std::string> words = SplitWhitespace(trimmed);
+  events.reserve(scheduled.size());
+  for (const ScheduledCommand& item : scheduled) {
     TrajectoryEvent event;
-    if (!ParseInt64(words[0], &event.frame) || event.frame < 0) {
-      Fail(path, line_no, "frame '" + words[0] + "' is not a non-negative integer (expected 'FRAME COMMAND [NAME]')");
-    }
-    if (words.size() < 2) Fail(path, line_no, "missing command after the frame number");
-    event.command = words[1];
-    std::transform(event.command.begin(), event.command.end(), event.command.begin(),
-                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    const bool takes_name = event.command == "save" || event.command == "target" || event.command == "delete";
-    const bool takes_none = event.command == "untarget" || event.command == "reset" || event.command == "quit";
-    if (!takes_name && !takes_none) {
-      Fail(path, line_no,
-           "unknown command '" + words[1] + "' (expected save, target, untarget, delete, reset or quit)");
-    }
-    if (takes_name && words.size() != 3) Fail(path, line_no, "'" + event.command + "' needs exactly one NAME");
-    if (takes_none && words.size() != 2) Fail(path, line_no, "'" + event.command + "' takes no NAME");
-    if (takes_name) event.name = words[2];
+    event.frame = item.frame;
+    event.command = CommandName(item.command.type);
+    event.name = item.command.name;
     events.push_back(event);
   }
-  if (in.bad()) Fail(path, line_no, "read error");
   return events;
 }
 
