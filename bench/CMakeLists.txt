@@ -15,3 +15,8 @@ optix_set_warnings(bench_calibration)
 add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE optix_sim)
 optix_set_warnings(bench_render)
+
+# Soak: memory and per-frame time over many simulated frames (docs/reliability.md); bench_soak --frames N.
+add_executable(bench_soak bench_soak.cpp)
+target_link_libraries(bench_soak PRIVATE optix optix_sim)
+optix_set_warnings(bench_soak)

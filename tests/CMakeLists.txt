@@ -75,3 +75,19 @@ if(TARGET optix-track)
   add_dependencies(test_optix_track optix-track)
 endif()
 optix_add_test(test_loop_closer_sim SOURCES test_loop_closer_sim.cpp LIBS optix optix_sim)
+
+# Reliability (docs/reliability.md): kill -9 during points-file writes, slow stdout consumer, bad-input audit.
+optix_add_test(test_reliability_kill SOURCES test_reliability_kill.cpp LIBS optix)
+optix_add_test(test_reliability_slow_consumer
+               SOURCES test_reliability_slow_consumer.cpp ${PROJECT_SOURCE_DIR}/tools/optix-track/output_writer.cpp
+               LIBS optix)
+target_include_directories(test_reliability_slow_consumer PRIVATE ${PROJECT_SOURCE_DIR}/tools/optix-track)
+if(TARGET optix-track AND TARGET optix-sim)
+  find_program(OPTIX_FFMPEG ffmpeg)
+  if(OPTIX_FFMPEG)
+    add_test(NAME test_reliability_tools
+             COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_reliability_tools.sh $<TARGET_FILE:optix-track>
+                     $<TARGET_FILE:optix-sim>)
+    set_tests_properties(test_reliability_tools PROPERTIES TIMEOUT 900 LABELS reliability)
+  endif()
+endif()
