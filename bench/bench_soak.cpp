@@ -2,7 +2,7 @@
 // loop closing, saved positions) with occlusions, losses and returns to visited places, printing resident memory
 // and per-frame time per window so that growth shows (docs/reliability.md). Not a test: it prints numbers.
 //
-//   bench_soak [--frames N]   (default 100000; 160x120 images)
+//   bench_soak [--frames N] [--size WxH]   (defaults: 100000 frames of 320x240, 0.85 mm per pixel)
 //
 // The base drives out 100 frames and back (1.5 mm, 0.5 mm, 0.1 deg per frame), again and again, so every return
 // revisits mapped floor (loop closures). Every 500 frames 5 black frames (tracking lost, relocalization after);
@@ -28,11 +28,11 @@ using namespace optix;
 
 namespace {
 
-CameraCalibration SmallCamera() {
+CameraCalibration SmallCamera(int width, int height) {
   CameraCalibration c;
-  c.image_width = 160;
-  c.image_height = 120;
-  c.camera_matrix << 200.0, 0.0, 80.0, 0.0, 200.0, 60.0, 0.0, 0.0, 1.0;
+  c.image_width = width;
+  c.image_height = height;
+  c.camera_matrix << 200.0, 0.0, width / 2.0, 0.0, 200.0, height / 2.0, 0.0, 0.0, 1.0;
   c.distortion_coefficients = {-0.05, 0.01, 0.0, 0.0, 0.0};
   c.floor_distance_mm = 170.0;  // 0.85 mm per pixel
   return c;
@@ -81,6 +81,7 @@ void PrintWindow(const Window& w, double rss) {
 
 int main(int argc, char** argv) {
   long frames = 100000;
+  int width = 320, height = 240;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--frames") == 0 && i + 1 < argc) {
       char* end = nullptr;
@@ -89,12 +90,18 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench_soak: --frames wants a positive integer, got '%s'\n", argv[i]);
         return 2;
       }
+    } else if (std::strcmp(argv[i], "--size") == 0 && i + 1 < argc) {
+      if (std::sscanf(argv[++i], "%dx%d", &width, &height) != 2 || width < 64 || height < 48 || width > 4096 ||
+          height > 4096) {
+        std::fprintf(stderr, "bench_soak: --size wants WxH between 64x48 and 4096x4096, got '%s'\n", argv[i]);
+        return 2;
+      }
     } else {
-      std::fprintf(stderr, "usage: bench_soak [--frames N]\n");
+      std::fprintf(stderr, "usage: bench_soak [--frames N] [--size WxH]\n");
       return 2;
     }
   }
-  const CameraCalibration calibration = SmallCamera();
+  const CameraCalibration calibration = SmallCamera(width, height);
   sim::TextureOptions texture_options;
   texture_options.kind = sim::TextureKind::kTerrazzo;
   texture_options.seed = 5;
@@ -116,7 +123,7 @@ int main(int argc, char** argv) {
               "degraded", "loops", "reloc");
   Window window, first_window;
   double first_rss = 0.0;
-  long total_lost = 0, total_loops = 0, total_reloc = 0;
+  long total_lost = 0, total_loops = 0, total_reloc = 0, failed_commands = 0;
   double max_jump_mm = 0.0;
   SE2 previous;
   bool previous_ok = false;
@@ -146,6 +153,11 @@ int main(int argc, char** argv) {
     const TrackerResult result = tracker.Process(frame);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 
+    for (const CommandOutcome& outcome : result.commands) {
+      if (!outcome.ok && failed_commands++ < 5) {
+        std::printf("frame %ld: command failed: %s\n", k, outcome.message.c_str());
+      }
+    }
     if (window.frames == 0) window.first = k;
     ++window.frames;
     window.ms.push_back(ms);
@@ -174,8 +186,8 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("start: %.1f MiB; end: %.1f MiB; lost frames %ld, loop closures %ld, relocalizations %ld, "
-              "saved positions %zu, largest relative step %.2f mm\n",
+              "saved positions %zu, failed commands %ld, largest relative step %.2f mm\n",
               first_rss, RssMiB(), total_lost, total_loops, total_reloc, tracker.saved_positions().size(),
-              max_jump_mm);
+              failed_commands, max_jump_mm);
   return 0;
 }
