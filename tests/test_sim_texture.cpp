@@ -51,7 +51,7 @@ double StdDev(const std::vector<float>& a) {
 
 }  // namespace
 
-TEST_CASE("procedural textures are seeded, in [0, 1], and have texture", "[sim][texture]") {
+TEST_CASE("procedural textures are seeded, in 0..1, and have texture", "[sim][texture]") {
   for (TextureKind kind : {TextureKind::kSpeckle, TextureKind::kTerrazzo, TextureKind::kEpoxyFlake}) {
     INFO(TextureKindName(kind));
     TextureOptions o;
