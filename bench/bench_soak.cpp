@@ -2,7 +2,7 @@
 // loop closing, saved positions) with occlusions, losses and returns to visited places, printing resident memory
 // and per-frame time per window so that growth shows (docs/reliability.md). Not a test: it prints numbers.
 //
-//   bench_soak [--frames N] [--size WxH]   (defaults: 100000 frames of 320x240, 0.85 mm per pixel)
+//   bench_soak [--frames N] [--size WxH]   (defaults: 100000 frames of 160x120, 0.85 mm per pixel)
 //
 // The base drives out 100 frames and back (1.5 mm, 0.5 mm, 0.1 deg per frame), again and again, so every return
 // revisits mapped floor (loop closures). Every 500 frames 5 black frames (tracking lost, relocalization after);
@@ -81,7 +81,7 @@ void PrintWindow(const Window& w, double rss) {
 
 int main(int argc, char** argv) {
   long frames = 100000;
-  int width = 320, height = 240;
+  int width = 160, height = 120;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--frames") == 0 && i + 1 < argc) {
       char* end = nullptr;
