@@ -7,7 +7,8 @@
 // The base drives out 100 frames and back (1.5 mm, 0.5 mm, 0.1 deg per frame), again and again, so every return
 // revisits mapped floor (loop closures). Every 500 frames 5 black frames (tracking lost, relocalization after);
 // every 300 frames 20 frames with a dark drape over 40 % of the image (occlusion). Position "A" is saved at frame
-// 5 and targeted/untargeted every 1000 frames; every 2000 frames one of 5 names is re-saved (replacing).
+// 5 and targeted/untargeted every 1000 frames; every 2000 frames (at 100 mod 2000, after a tracked frame) one of 5
+// names is re-saved (replacing).
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
 #include "optix/tracker.hpp"
@@ -145,7 +146,7 @@ int main(int argc, char** argv) {
       frame.grey = grey;
     }
     if (k == 5) tracker.Save("A");
-    if (k > 5 && k % 2000 == 0) tracker.Save("P" + std::to_string((k / 2000) % 5));
+    if (k % 2000 == 100) tracker.Save("P" + std::to_string((k / 2000) % 5));
     if (k > 5 && k % 1000 == 0) tracker.Target("A");
     if (k > 5 && k % 1000 == 500) tracker.Untarget();
 
