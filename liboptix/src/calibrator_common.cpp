@@ -159,5 +159,23 @@ void AggregateFloor(const std::vector<double>& distances_mm, const std::vector<E
   result->num_used_images = static_cast<int>(distances_mm.size());
 }
 
+bool CheckCalibratedImages(const std::vector<CalibrationImage>& images, const CameraCalibration& camera,
+                           std::string* message) {
+  if (!CheckIntrinsics(camera, message)) return false;
+  if (images.empty()) {
+    *message = "no images given";
+    return false;
+  }
+  cv::Size size;
+  if (!CheckImages(images, &size, message)) return false;
+  if (size.width != camera.image_width || size.height != camera.image_height) {
+    *message = "images are " + std::to_string(size.width) + "x" + std::to_string(size.height) +
+               " but the calibration is for " + std::to_string(camera.image_width) + "x" +
+               std::to_string(camera.image_height);
+    return false;
+  }
+  return true;
+}
+
 }  // namespace detail
 }  // namespace optix

@@ -31,25 +31,8 @@ FloorBoardResult CalibrateFloorBoard(const std::vector<CalibrationImage>& images
     result.message = "invalid options: " + error;
     return result;
   }
-  if (!detail::CheckIntrinsics(camera, &result.message)) {
+  if (!detail::CheckCalibratedImages(images, camera, &result.message)) {
     result.status = CalibrationStatus::kInvalidInput;
-    return result;
-  }
-  if (images.empty()) {
-    result.status = CalibrationStatus::kInvalidInput;
-    result.message = "no images given";
-    return result;
-  }
-  cv::Size size;
-  if (!detail::CheckImages(images, &size, &result.message)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    return result;
-  }
-  if (size.width != camera.image_width || size.height != camera.image_height) {
-    result.status = CalibrationStatus::kInvalidInput;
-    result.message = "images are " + std::to_string(size.width) + "x" + std::to_string(size.height) +
-                     " but the calibration is for " + std::to_string(camera.image_width) + "x" +
-                     std::to_string(camera.image_height);
     return result;
   }
   const FloorCamera lens = detail::LensCamera(camera);

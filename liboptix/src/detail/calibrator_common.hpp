@@ -27,6 +27,12 @@ FloorCamera LensCamera(const CameraCalibration& camera);
 /// Checks that the intrinsics are usable (image size, K, distortion); message names the problem.
 bool CheckIntrinsics(const CameraCalibration& camera, std::string* message);
 
+/// The input checks shared by the floor-geometry steps (scale target, floor board, line check): usable
+/// intrinsics, at least one image, readable 8-bit images of one size, and that size equal to the calibration's.
+/// Writes a one-line reason and returns false otherwise.
+bool CheckCalibratedImages(const std::vector<CalibrationImage>& images, const CameraCalibration& camera,
+                           std::string* message);
+
 /// Pose of a plane (model points with z = 0, mm) from their distorted pixels: rays through the exact inverse
 /// lens model, cv::solvePnP (IPPE, then Levenberg-Marquardt). Writes R_optical_model, t_optical_model_mm and the
 /// pixel RMS of the reprojection. False when a pixel is outside the invertible lens region or the solve fails.
