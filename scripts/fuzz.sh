@@ -28,7 +28,7 @@ for target in calibration points_file events trajectory; do
   else
     result="FINDING: see $work/artifacts and $log"; status=1
   fi
-  runs=$(grep -Eo 'stat::number_of_executed_units: *[0-9]+|Done [0-9]+ runs' "$log" | grep -Eo '[0-9]+' | tail -1)
+  runs=$(grep -Eo 'stat::number_of_executed_units: *[0-9]+|Done [0-9]+ runs' "$log" | grep -Eo '[0-9]+' | tail -1 || true)
   printf '%-12s %8s s  %10s executions  %s\n' "$target" "$seconds" "${runs:-?}" "$result"
 done
 exit $status
