@@ -123,6 +123,12 @@ TEST_CASE("Points file rejects corrupt, newer and foreign files with a clear err
     WriteAll(path, "");
     CHECK(ErrorOf(path, fingerprint).find("empty") != std::string::npos);
   }
+  SECTION("a number that overflows a double (fuzz finding)") {
+    WriteAll(path, "[-4E1111]");
+    const std::string e = ErrorOf(path, fingerprint);
+    CHECK(e.find("not valid JSON") != std::string::npos);
+    CHECK(e.find(path) != std::string::npos);
+  }
   SECTION("truncated") {
     WriteAll(path, good.substr(0, good.size() / 2));
     const std::string e = ErrorOf(path, fingerprint);

@@ -179,6 +179,9 @@ PointsFileContents ParsePointsFile(const std::string& text, const std::string& s
     root = json::parse(text);
   } catch (const json::parse_error& e) {
     r.Fail(std::string("not valid JSON (truncated or corrupt): byte ") + std::to_string(e.byte));
+  } catch (const json::exception& e) {
+    // e.g. out_of_range for a number that overflows a double (found by fuzz_points_file).
+    r.Fail(std::string("not valid JSON: ") + e.what());
   }
   if (!root.is_object()) r.Fail("top level is not a JSON object");
   if (!root.contains("format") || !root["format"].is_string() || root["format"].get<std::string>() != kFormatTag)
