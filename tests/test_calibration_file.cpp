@@ -2,6 +2,8 @@
 // and errors that name the file and the key.
 #include "optix/calibration_file.hpp"
 
+#include "thesis_calibration.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -39,15 +41,7 @@ void WriteText(const std::string& path, const std::string& text) {
   out << text;
 }
 
-CameraCalibration ThesisCalibration() {
-  CameraCalibration c;
-  c.image_width = 1288;
-  c.image_height = 964;
-  c.camera_matrix << 722.473, 0.0, 666.673, 0.0, 724.568, 439.090, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.385, 0.227, 0.00110, -0.000491, -0.0848};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
+using optix::testing::ThesisCalibration;
 
 void CheckSameCalibration(const CameraCalibration& a, const CameraCalibration& b) {
   CHECK(a.image_width == b.image_width);

@@ -2,6 +2,8 @@
 // fx != fy and a tilted mount, and the invertible region of the thesis's distortion.
 #include "optix/camera.hpp"
 
+#include "thesis_calibration.hpp"
+
 #include <catch2/catch.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -15,16 +17,7 @@ namespace {
 using optix::CameraCalibration;
 using optix::FloorCamera;
 
-// The thesis's calibration (section 2.2.3.1), exactly.
-CameraCalibration ThesisCalibration() {
-  CameraCalibration c;
-  c.image_width = 1288;
-  c.image_height = 964;
-  c.camera_matrix << 722.473, 0.0, 666.673, 0.0, 724.568, 439.090, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.385, 0.227, 0.00110, -0.000491, -0.0848};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
+using optix::testing::ThesisCalibration;
 
 // A mild lens with clearly different fx and fy, 8 coefficients and a skew-free K.
 CameraCalibration AnisotropicCalibration() {

@@ -2,6 +2,8 @@
 // and a tilted mount, a rendered image rectified, and the valid-region mask for the thesis's distortion.
 #include "optix/rectifier.hpp"
 
+#include "thesis_calibration.hpp"
+
 #include <catch2/catch.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -16,15 +18,7 @@ using optix::FloorCamera;
 using optix::Rectifier;
 using optix::RectifierOptions;
 
-CameraCalibration ThesisCalibration() {
-  CameraCalibration c;
-  c.image_width = 1288;
-  c.image_height = 964;
-  c.camera_matrix << 722.473, 0.0, 666.673, 0.0, 724.568, 439.090, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.385, 0.227, 0.00110, -0.000491, -0.0848};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
+using optix::testing::ThesisCalibration;
 
 // Small, anisotropic (fx != fy) and tilted: the case where a plain undistort would not give square floor pixels.
 CameraCalibration TiltedAnisotropicCalibration() {
