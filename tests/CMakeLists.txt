@@ -50,6 +50,9 @@ optix_add_test(test_events SOURCES test_events.cpp LIBS optix)
 optix_add_test(test_frame_source SOURCES test_frame_source.cpp LIBS optix_capture)
 optix_add_test(test_loop_closer SOURCES test_loop_closer.cpp LIBS optix)
 optix_add_test(test_tracker_facade SOURCES test_tracker_facade.cpp LIBS optix optix_sim)
+# bench/update_results.sh's splice logic on fake benchmark output (bash + coreutils only).
+add_test(NAME test_update_results COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_update_results.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_update_results PROPERTIES TIMEOUT 300 LABELS bench)
 
 # The C API from a C99 program (the scene is rendered by a small C++ helper), and a compile-only C90 check of
 # optix_c.h.
