@@ -39,7 +39,10 @@ echo "| not | alpha |"
 EOF
 cat >"$T/build/bench/bench_beta" <<'EOF'
 #!/usr/bin/env bash
-echo "beta without a marker line"
+echo "# beta progress, not a caption"
+echo "beta noise"
+echo ""
+echo "Beta caption without a marker line"
 echo "| beta | 7 |"
 echo "|---|---|"
 EOF
@@ -128,13 +131,14 @@ run --only bench_alpha --args "--size 10x10" "$T/build"
 diff <(grep -v '^Machine:' "$T/results.first") <(grep -v '^Machine:' "$T/results.md") >/dev/null ||
   fail "a second run changed the results differently"
 
-# 3. No marker: table from the first '|' line, with a warning; a table absent from results gets a new section.
+# 3. No marker: table and its caption paragraph, with a warning; a table absent from results gets a new section.
 run --only bench_beta "$T/build"
 [[ $RC -eq 0 ]] || fail "--only bench_beta: exit $RC: $(cat "$T/log")"
 grep -q "warning: bench_beta printed no" "$T/log" || fail "no warning for the missing marker line"
 grep -qx "## bench_beta" "$T/results.md" || fail "no new section for bench_beta in results"
 grep -qF "| beta | 7 |" <<<"$(between "$T/results.md" bench_beta)" || fail "bench_beta table not in its new block"
-grep -q "without a marker" <<<"$(between "$T/results.md" bench_beta)" && fail "text before the first table was kept"
+grep -q "Beta caption without a marker" <<<"$(between "$T/results.md" bench_beta)" || fail "caption before the table lost"
+grep -q "beta noise\|beta progress" <<<"$(between "$T/results.md" bench_beta)" && fail "text before the caption was kept"
 grep -qF "| beta | 7 |" <<<"$(between "$T/README.md" bench_beta)" || fail "README tables=1 block not updated"
 
 # 4. A failing benchmark and one without a table: exit 1, their blocks untouched, the others still spliced.
