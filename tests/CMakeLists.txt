@@ -94,3 +94,27 @@ if(TARGET optix-track AND TARGET optix-sim)
     set_tests_properties(test_reliability_tools PROPERTIES TIMEOUT 900 LABELS reliability)
   endif()
 endif()
+
+# Live capture over GigE Vision on 127.0.0.1 (docs/reliability.md, README): Aravis's stock simulator
+# arv-fake-gv-camera-0.8 (package aravis-tools) and optix_test_gige_camera, the same camera engine fed with
+# rendered floor frames. One GigE camera at a time can use 127.0.0.1 (UDP port 3956): RESOURCE_LOCK here, a lock
+# file across build trees in the test.
+if(TARGET optix-track AND OPTIX_WITH_ARAVIS)
+  add_executable(optix_test_gige_camera gige_test_camera.cpp)
+  target_link_libraries(optix_test_gige_camera PRIVATE optix optix_sim PkgConfig::ARAVIS)
+  optix_set_warnings(optix_test_gige_camera)
+  find_program(OPTIX_ARV_FAKE_GV_CAMERA_EXE arv-fake-gv-camera-0.8)
+  set(optix_arv_fake_gv_camera "")
+  if(OPTIX_ARV_FAKE_GV_CAMERA_EXE)
+    set(optix_arv_fake_gv_camera "${OPTIX_ARV_FAKE_GV_CAMERA_EXE}")
+  endif()
+  add_executable(test_gige_camera test_gige_camera.cpp $<TARGET_OBJECTS:optix_test_main>)
+  target_link_libraries(test_gige_camera PRIVATE Catch2::Catch2 optix_capture optix_sim nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_gige_camera PRIVATE OPTIX_TRACK_EXE="$<TARGET_FILE:optix-track>"
+                             OPTIX_TEST_GIGE_CAMERA_EXE="$<TARGET_FILE:optix_test_gige_camera>"
+                             OPTIX_ARV_FAKE_GV_CAMERA="${optix_arv_fake_gv_camera}")
+  add_dependencies(test_gige_camera optix-track optix_test_gige_camera)
+  optix_set_warnings(test_gige_camera)
+  catch_discover_tests(test_gige_camera TEST_PREFIX "test_gige_camera:"
+                       PROPERTIES TIMEOUT 300 RESOURCE_LOCK gige_loopback LABELS gige)
+endif()

@@ -363,3 +363,39 @@ TEST_CASE("Aravis: an unknown camera is a clear error", "[frame_source][aravis][
   CHECK_FALSE(OpenFrameSource("aravis:NoSuchCamera_42", options, &error));
   CHECK(error.find("aravis camera NoSuchCamera_42") != std::string::npos);
 }
+
+TEST_CASE("Aravis fake camera: Mono16, RGB8 and Bayer frames arrive as 8-bit grey; other formats are refused",
+          "[frame_source][aravis][errors]") {
+  if (!AravisSupported()) {
+    WARN("built without Aravis");
+    return;
+  }
+  EnableAravisFakeInterface();
+  for (const char* format : {"Mono16", "RGB8", "BayerRG8", "BayerGB8"}) {
+    INFO(format);
+    CaptureOptions options;
+    options.aravis_pixel_format = format;
+    options.timeout_ms = 3000;
+    std::string error;
+    auto source = OpenFrameSource("aravis:Fake_1", options, &error);
+    INFO(error);
+    REQUIRE(source);
+    Frame frame;
+    REQUIRE(source->Next(&frame, &error) == FrameStatus::kOk);
+    CHECK(frame.grey.type() == CV_8UC1);
+    CHECK(frame.grey.cols == 512);
+    CHECK(frame.grey.rows == 512);
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(frame.grey, mean, stddev);
+    CHECK(stddev[0] > 1.0);  // Aravis's ramp pattern, not a blank or garbage-free constant image
+    source->Interrupt();
+  }
+  CaptureOptions options;
+  options.aravis_pixel_format = "YUV422Packed";
+  std::string error;
+  CHECK_FALSE(OpenFrameSource("aravis:Fake_1", options, &error));
+  CHECK(error.find("pixel format 'YUV422Packed' is not supported") != std::string::npos);
+  options.aravis_pixel_format = "Mono12";  // supported by OPTIX, not offered by the fake camera
+  CHECK_FALSE(OpenFrameSource("aravis:Fake_1", options, &error));
+  CHECK(error.find("aravis camera Fake_1: camera does not offer pixel format Mono12") != std::string::npos);
+}

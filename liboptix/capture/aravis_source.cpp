@@ -1,8 +1,13 @@
 // GenICam camera through the Aravis C API (capture.hpp). Aravis stays private to this file.
 #include "optix/capture.hpp"
 
+#include <opencv2/imgproc.hpp>
+
 #include <atomic>
+#include <cstdio>
 #include <mutex>
+#include <string>
+#include <vector>
 
 #ifdef OPTIX_WITH_ARAVIS
 #include <arv.h>
@@ -22,6 +27,32 @@ std::string TakeError(GError** error) {
 
 std::once_flag g_fake_once;
 
+const char* const kSupportedFormats = "Mono8, Mono12, Mono16, RGB8, BGR8, BayerRG8, BayerGR8, BayerGB8, BayerBG8";
+
+// How a GenICam pixel format is read: the OpenCV type of the buffer and the cvtColor code to grey (-1: the
+// buffer is grey already, ConvertToGrey8 scales 16-bit data). cv_type -1: not supported.
+struct PixelLayout {
+  int cv_type = -1;
+  int to_grey = -1;
+};
+
+PixelLayout LayoutOf(ArvPixelFormat format) {
+  // OpenCV names a Bayer pattern by the second row's first two pixels, GenICam by the first row's: GenICam
+  // BayerRG8 is OpenCV's BayerBG.
+  switch (format) {
+    case ARV_PIXEL_FORMAT_MONO_8: return {CV_8UC1, -1};
+    case ARV_PIXEL_FORMAT_MONO_12:
+    case ARV_PIXEL_FORMAT_MONO_16: return {CV_16UC1, -1};
+    case ARV_PIXEL_FORMAT_RGB_8_PACKED: return {CV_8UC3, cv::COLOR_RGB2GRAY};
+    case ARV_PIXEL_FORMAT_BGR_8_PACKED: return {CV_8UC3, cv::COLOR_BGR2GRAY};
+    case ARV_PIXEL_FORMAT_BAYER_RG_8: return {CV_8UC1, cv::COLOR_BayerBG2GRAY};
+    case ARV_PIXEL_FORMAT_BAYER_GR_8: return {CV_8UC1, cv::COLOR_BayerGB2GRAY};
+    case ARV_PIXEL_FORMAT_BAYER_GB_8: return {CV_8UC1, cv::COLOR_BayerGR2GRAY};
+    case ARV_PIXEL_FORMAT_BAYER_BG_8: return {CV_8UC1, cv::COLOR_BayerRG2GRAY};
+    default: return {};
+  }
+}
+
 }  // namespace
 
 bool AravisSupported() { return true; }
@@ -39,12 +70,20 @@ struct AravisSource::Impl {
   std::atomic<bool> interrupted{false};
   std::int64_t next_index = 0;
   double fps = 0.0;
-  std::string pixel_format;  // "Mono8", "Mono12", "Mono16"
+  std::string pixel_format;  // GenICam name of the format set on the camera
   std::string opened_id;
   guint payload = 0;
   // Aravis 0.8 leaves a buffer's received size at 0 when a custom fake-camera fill pattern wrote it; the whole
   // allocated payload is valid then.
   bool custom_fake_fill = false;
+  // Set by the device's "control-lost" signal (GigE Vision: the heartbeat found the camera gone), emitted on an
+  // Aravis thread.
+  std::atomic<bool> control_lost{false};
+  gulong control_lost_handler = 0;
+
+  static void OnControlLost(ArvDevice* /*device*/, gpointer data) {
+    static_cast<Impl*>(data)->control_lost.store(true);
+  }
 
   static void FillPattern(ArvBuffer* buffer, void* data, guint32 /*exposure_us*/, guint32 /*gain*/,
                           ArvPixelFormat pixel_format) {
@@ -64,7 +103,11 @@ struct AravisSource::Impl {
   }
 
   void Release() {
-    if (camera && stream) {
+    if (camera && control_lost_handler != 0) {
+      g_signal_handler_disconnect(arv_camera_get_device(camera), control_lost_handler);
+      control_lost_handler = 0;
+    }
+    if (camera && stream && !control_lost.load()) {  // a lost camera cannot be told to stop
       GError* error = nullptr;
       arv_camera_stop_acquisition(camera, &error);
       g_clear_error(&error);
@@ -109,18 +152,32 @@ bool AravisSource::Open(std::string* error) {
   const char* id = arv_camera_get_device_id(impl.camera, &gerror);
   g_clear_error(&gerror);
   if (id) impl.opened_id = id;
+  impl.control_lost.store(false);
+  impl.control_lost_handler = g_signal_connect(arv_camera_get_device(impl.camera), "control-lost",
+                                               G_CALLBACK(&Impl::OnControlLost), &impl);
 
-  // Pixel format: Mono8 preferred; 12/16-bit mono accepted and scaled down.
+  // Pixel format: the requested one, or Mono8 preferred and 12/16-bit mono accepted (scaled down).
   impl.pixel_format.clear();
-  for (const char* format : {"Mono8", "Mono16", "Mono12"}) {
-    arv_camera_set_pixel_format_from_string(impl.camera, format, &gerror);
+  const std::vector<std::string> candidates =
+      impl.options.aravis_pixel_format.empty() ? std::vector<std::string>{"Mono8", "Mono16", "Mono12"}
+                                               : std::vector<std::string>{impl.options.aravis_pixel_format};
+  std::string format_error;
+  for (const std::string& format : candidates) {
+    arv_camera_set_pixel_format_from_string(impl.camera, format.c_str(), &gerror);
     if (!gerror) {
       impl.pixel_format = format;
       break;
     }
-    g_clear_error(&gerror);
+    format_error = TakeError(&gerror);
   }
-  if (impl.pixel_format.empty()) return fail("camera offers none of Mono8, Mono12, Mono16", nullptr);
+  if (impl.pixel_format.empty()) {
+    if (!impl.options.aravis_pixel_format.empty()) {
+      return fail("camera does not offer pixel format " + impl.options.aravis_pixel_format + " (" + format_error + ")",
+                  nullptr);
+    }
+    return fail("camera offers none of Mono8, Mono12, Mono16 (choose one it has with a pixel format option)",
+                nullptr);
+  }
 
   const CaptureOptions& opt = impl.options;
   if (opt.width > 0 || opt.height > 0) {
@@ -193,6 +250,10 @@ FrameStatus AravisSource::Next(Frame* frame, std::string* error) {
       if (error) *error = description() + ": stopped";
       return FrameStatus::kEndOfStream;
     }
+    if (impl.control_lost.load()) {
+      if (error) *error = description() + ": camera disconnected (control lost)";
+      return FrameStatus::kError;
+    }
     ArvBuffer* buffer = arv_stream_timeout_pop_buffer(impl.stream, kSliceUs);
     if (!buffer) {
       waited_us += kSliceUs;
@@ -215,24 +276,30 @@ FrameStatus AravisSource::Next(Frame* frame, std::string* error) {
     size_t size = 0;
     const void* data = arv_buffer_get_image_data(buffer, &size);
     if (impl.custom_fake_fill && size == 0) size = impl.payload;
-    const int depth = format == ARV_PIXEL_FORMAT_MONO_8 ? CV_8U
-                      : (format == ARV_PIXEL_FORMAT_MONO_16 || format == ARV_PIXEL_FORMAT_MONO_12) ? CV_16U
-                                                                                                   : -1;
-    const size_t bytes_per_px = depth == CV_8U ? 1 : 2;
-    if (depth < 0) {
+    const PixelLayout layout = LayoutOf(format);
+    if (layout.cv_type < 0) {
       status = FrameStatus::kError;
-      reason = "unsupported pixel format 0x" + std::to_string(static_cast<unsigned>(format)) + " (expected Mono8/12/16)";
+      char hex[16];
+      std::snprintf(hex, sizeof(hex), "0x%08x", static_cast<unsigned>(format));
+      reason = std::string("unsupported pixel format ") + hex + " (" + impl.pixel_format + "; supported: " +
+               kSupportedFormats + ")";
     } else if (!data || width <= 0 || height <= 0 ||
-               size < static_cast<size_t>(width) * static_cast<size_t>(height) * bytes_per_px) {
+               size < static_cast<size_t>(width) * static_cast<size_t>(height) * CV_ELEM_SIZE(layout.cv_type)) {
       status = FrameStatus::kError;
       reason = "buffer smaller than its image";
     } else {
-      const cv::Mat view(height, width, CV_MAKETYPE(depth, 1), const_cast<void*>(data));
+      const cv::Mat view(height, width, layout.cv_type, const_cast<void*>(data));
       const double max16 = impl.options.max_value_16bit > 0.0 ? impl.options.max_value_16bit
                            : format == ARV_PIXEL_FORMAT_MONO_12 ? 4095.0
                                                                 : 0.0;
       cv::Mat grey;
-      if (!ConvertToGrey8(view, &grey, &reason, max16)) {
+      bool converted = true;
+      if (layout.to_grey >= 0) {
+        cv::cvtColor(view, grey, layout.to_grey);  // colour / Bayer: a new Mat, never the driver's buffer
+      } else {
+        converted = ConvertToGrey8(view, &grey, &reason, max16);
+      }
+      if (!converted) {
         status = FrameStatus::kError;
       } else {
         frame->grey = grey.data == view.data ? grey.clone() : grey;  // the buffer goes back to the driver

@@ -1,9 +1,12 @@
 // SOURCE string -> FrameSource (capture.hpp).
 #include "optix/capture.hpp"
+
 #include "optix/frame_mailbox.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
+#include <iterator>
 #include <system_error>
 #include <utility>
 
@@ -45,6 +48,14 @@ bool CaptureOptions::IsValid(std::string* error) const {
   if (aravis_buffer_count < 1 || aravis_buffer_count > 64) return fail("aravis_buffer_count must be in [1, 64]");
   if (timeout_ms <= 0) return fail("timeout_ms must be > 0, got " + std::to_string(timeout_ms));
   if (!(max_value_16bit >= 0.0) || max_value_16bit > 65535.0) return fail("max_value_16bit must be in [0, 65535]");
+  if (!aravis_pixel_format.empty()) {
+    static const char* const kFormats[] = {"Mono8",    "Mono12",   "Mono16",   "RGB8",    "BGR8",
+                                           "BayerRG8", "BayerGR8", "BayerGB8", "BayerBG8"};
+    if (std::find(std::begin(kFormats), std::end(kFormats), aravis_pixel_format) == std::end(kFormats)) {
+      return fail("pixel format '" + aravis_pixel_format +
+                  "' is not supported (Mono8, Mono12, Mono16, RGB8, BGR8, BayerRG8, BayerGR8, BayerGB8, BayerBG8)");
+    }
+  }
   return true;
 }
 

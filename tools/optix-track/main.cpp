@@ -19,9 +19,13 @@ int main(int argc, char** argv) {
       "SOURCE: a video file; an image sequence as a printf pattern (frames/frame_%06d.png) or a directory of\n"
       "images (sorted by name); v4l2:N or /dev/videoN; aravis: (first GenICam camera) or aravis:DEVICE_ID.\n"
       "Files are processed frame by frame; cameras use a latest-frame policy (frames are dropped, never queued).\n\n"
-      "Commands (--events FILE: 'FRAME COMMAND [NAME]' lines, applied once frame FRAME is tracked, before its\n"
-      "row is written; --commands -: 'COMMAND [NAME]' lines on stdin, applied before the next frame):\n"
-      "  save NAME, target NAME, untarget, delete NAME, reset, quit.  '#' starts a comment.\n\n"
+      "Commands (--events FILE: 'FRAME COMMAND [NAME]' lines, applied before frame FRAME is tracked, except that\n"
+      "a save stores frame FRAME's own pose and view: it, and the events after it on that frame, are applied once\n"
+      "the frame is tracked, before its row is written; --commands -: 'COMMAND [NAME]' lines on stdin, applied\n"
+      "before the next frame): save NAME, target NAME, untarget, delete NAME, reset, quit. '#' starts a comment.\n\n"
+      "Camera loss: a camera that fails (disconnected) or stays silent for 3 --timeout-ms periods is reopened\n"
+      "with backoff (--reconnect-*); meanwhile one warning line, and rows with status lost, the held pose and\n"
+      "reason 'camera disconnected: ...' mark the outage; the saved positions stay. Frame numbers go on.\n\n"
       "Exit codes: 0 done (end of input, quit, SIGINT/SIGTERM); 1 internal error; 2 bad arguments;\n"
       "  3 unreadable input, events or points file; 4 bad calibration (or image size mismatch);\n"
       "  5 camera failure; 6 output, stats, points or render file not writable.",
@@ -88,7 +92,22 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   camera->add_option("--buffers", options.capture.v4l2_buffer_count, "V4L2 driver buffers (small = low latency)")
       ->check(CLI::Range(1, 32));
-  camera->add_option("--timeout-ms", options.capture.timeout_ms, "Wait for one camera frame before a warning, ms")
+  camera->add_option("--timeout-ms", options.capture.timeout_ms,
+                     "Wait for one camera frame before a warning, ms (3 in a row: camera lost)")
+      ->check(CLI::Range(1, 600000));
+  camera->add_option("--pixel-format", options.capture.aravis_pixel_format,
+                     "Aravis: pixel format to request (default Mono8, else Mono16/Mono12); colour and Bayer are "
+                     "converted to grey")
+      ->check(CLI::IsMember({"Mono8", "Mono12", "Mono16", "RGB8", "BGR8", "BayerRG8", "BayerGR8", "BayerGB8",
+                             "BayerBG8"}));
+  camera->add_option("--reconnect-attempts", options.reconnect_attempts,
+                     "Reopen a lost camera up to N times, then exit 5 (0: exit 5 at once)")
+      ->check(CLI::Range(0, 1000000));
+  camera->add_option("--reconnect-delay-ms", options.reconnect_delay_ms,
+                     "Wait before the first reconnect attempt, ms; doubled after each failure")
+      ->check(CLI::Range(1, 600000));
+  camera->add_option("--reconnect-max-delay-ms", options.reconnect_max_delay_ms,
+                     "Longest wait between reconnect attempts, ms")
       ->check(CLI::Range(1, 600000));
 
   auto* run = app.add_option_group("Run", "Limits and testing aids");

@@ -14,13 +14,23 @@ std::string Fixed(double value, int decimals) {
   return text;
 }
 
+// Free text as one CSV field: no quoting needed, so commas, quotes and line breaks are replaced.
+std::string CsvText(std::string text) {
+  for (char& c : text) {
+    if (c == ',') c = ';';
+    if (c == '"') c = '\'';
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  return text;
+}
+
 }  // namespace
 
 std::string FormatHeader(OutputFormat format) {
   switch (format) {
     case OutputFormat::kCsv:
       return "frame,t_s,x_mm,y_mm,yaw_deg,status,mode,inliers,target,target_dx_mm,target_dy_mm,"
-             "target_distance_mm,target_yaw_deg,on_target,isocentre_distance_mm\n";
+             "target_distance_mm,target_yaw_deg,on_target,isocentre_distance_mm,reason\n";
     case OutputFormat::kTum: return "# timestamp tx ty tz qx qy qz qw\n";
     case OutputFormat::kJsonl: return std::string();
   }
@@ -43,7 +53,7 @@ std::string FormatResult(OutputFormat format, const TrackerResult& result, doubl
       } else {
         line += ",,,,,,";
       }
-      return line + "\n";
+      return line + "," + CsvText(result.reason) + "\n";
     }
     case OutputFormat::kTum: {
       // TUM RGB-D: metres, unit quaternion of the yaw about +Z.

@@ -16,8 +16,9 @@ namespace optix::track {
 
 enum class OutputFormat { kCsv, kTum, kJsonl };
 
-/// The CSV header (first columns exactly frame,t_s,x_mm,y_mm,yaw_deg,status,mode), TUM's comment line, or empty
-/// for JSON lines. Ends with a newline when not empty.
+/// The CSV header (first columns exactly frame,t_s,x_mm,y_mm,yaw_deg,status,mode; the last one `reason`, why the
+/// status is not ok, with commas replaced by ';'), TUM's comment line, or empty for JSON lines. Ends with a
+/// newline when not empty.
 std::string FormatHeader(OutputFormat format);
 
 /// One line (with newline) for a result. t_s: seconds since the first frame.

@@ -338,6 +338,116 @@ int RunTrack(const TrackAppOptions& options) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
   std::vector<Command> due;
+  const std::string source_description = source->description();
+
+  // Camera outages (live sources): the frame index and timestamps of a reopened camera start again; offsets keep
+  // `frame` strictly increasing and t_s continuous across the gap (host clock during the outage).
+  std::int64_t index_offset = 0;
+  TimestampNs t_offset_ns = 0;
+  bool realign = false;
+  std::int64_t last_row_index = -1;
+  TimestampNs last_t_ns = 0, last_arrival_ns = 0;
+  std::int64_t received_before = 0, dropped_before = 0;  // frames of sources closed by a reconnect
+  int outages = 0, reconnects = 0;
+  int attempts_since_frame = 0;  // reconnect attempts since the last frame: a camera that opens and never
+                                 // delivers uses up the budget as well
+  double outage_s = 0.0;
+
+  auto apply_live_commands = [&]() {
+    if (!inbox) return;
+    std::lock_guard<std::mutex> lock(inbox->mutex);
+    for (const Command& command : inbox->commands) tracker->Submit(command);
+    inbox->commands.clear();
+    for (const std::string& message : inbox->errors) Warn(message);
+    inbox->errors.clear();
+  };
+  // One output row for a moment without a frame: the held pose, status lost, the reason; never on target.
+  auto write_outage_row = [&](const std::string& reason) {
+    TrackerResult held = tracker->latest_result();
+    held.frame_index = ++last_row_index;
+    held.status = TrackStatus::kLost;
+    held.reason = reason;
+    held.mode = LocalizationMode::kRelative;
+    held.num_inliers = 0;
+    held.loop_inliers = 0;
+    held.commands.clear();
+    held.guidance = tracker->current_guidance();
+    held.guidance.on_target = false;
+    const TimestampNs now = SteadyNowNs();
+    const double t_s =
+        processed == 0 ? 0.0 : static_cast<double>(last_t_ns + (now - last_arrival_ns) - first_t_ns) * 1e-9;
+    writer.Push(FormatResult(options.format, held, t_s));
+  };
+  // Waits up to delay_ms, applying live commands; false when a signal or a quit command ends the run.
+  auto wait_or_stop = [&](int delay_ms) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(delay_ms);
+    while (std::chrono::steady_clock::now() < until) {
+      if (signals.stop_requested()) return false;
+      apply_live_commands();
+      if (tracker->pending_commands() > 0) {
+        const std::vector<CommandOutcome> outcomes = tracker->ApplyPendingCommands();
+        ReportOutcomes(outcomes, last_row_index, options.quiet);
+        for (const CommandOutcome& outcome : outcomes) {
+          if (outcome.command.type == CommandType::kQuit) return false;
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return !signals.stop_requested();
+  };
+  // The camera failed or went silent: hold the pose, mark the outage, reopen it with backoff. Returns true when
+  // a new source is running, false when the run ends (exit_code says how).
+  auto reconnect = [&](const std::string& why) {
+    if (options.reconnect_attempts <= 0) {
+      Error(why + " (reconnecting is off: --reconnect-attempts 0)");
+      exit_code = kExitCameraError;
+      return false;
+    }
+    ++outages;
+    const auto outage_start = std::chrono::steady_clock::now();
+    Warn(why + "; holding the last pose, reconnecting (up to " + std::to_string(options.reconnect_attempts) +
+         " attempts)");
+    write_outage_row("camera disconnected: " + why);
+    signals.set_source(nullptr);
+    if (auto* latest = dynamic_cast<LatestFrameSource*>(source.get())) received_before += latest->frames_received();
+    dropped_before += source->frames_dropped();
+    source->Interrupt();
+    source.reset();
+    std::string last_error = "the reopened camera delivered no frame";
+    while (attempts_since_frame < options.reconnect_attempts) {
+      const int attempt = ++attempts_since_frame;
+      int delay_ms = options.reconnect_delay_ms;
+      for (int k = 1; k < attempt && delay_ms < options.reconnect_max_delay_ms; ++k) delay_ms *= 2;
+      if (!wait_or_stop(std::min(delay_ms, std::max(options.reconnect_delay_ms, options.reconnect_max_delay_ms)))) {
+        outage_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - outage_start).count();
+        return false;  // signal or quit: a clean stop
+      }
+      source = OpenFrameSource(options.input, options.capture, &last_error);
+      if (source) {
+        signals.set_source(source.get());
+        if (signals.stop_requested()) source->Interrupt();
+        const double away_s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - outage_start).count();
+        outage_s += away_s;
+        ++reconnects;
+        char text[64];
+        std::snprintf(text, sizeof(text), "%.1f", away_s);
+        Warn(source->description() + ": reconnected after " + text + " s (attempt " + std::to_string(attempt) +
+             "); tracking goes on from the held pose");
+        realign = true;
+        consecutive_timeouts = 0;
+        return true;
+      }
+      Info(options.quiet, "reconnect attempt " + std::to_string(attempt) + "/" +
+                              std::to_string(options.reconnect_attempts) + " failed: " + last_error);
+      write_outage_row("camera disconnected: reconnect attempt " + std::to_string(attempt) + " failed");
+    }
+    outage_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - outage_start).count();
+    Error(why + "; gave up after " + std::to_string(options.reconnect_attempts) +
+          " reconnect attempts (last: " + last_error + ")");
+    exit_code = kExitCameraError;
+    return false;
+  };
 
   while (!quit && !signals.stop_requested()) {
     if (options.duration_s > 0.0 && elapsed_s() >= options.duration_s) break;
@@ -346,20 +456,25 @@ int RunTrack(const TrackAppOptions& options) {
     const FrameStatus status = source->Next(&frame, &error);
     if (status == FrameStatus::kEndOfStream) break;
     if (status == FrameStatus::kTimeout) {
-      if (++consecutive_timeouts >= 5) {
-        Error(error + " (5 times in a row; giving up)");
-        exit_code = kExitCameraError;
-        break;
+      if (!live) continue;
+      if (++consecutive_timeouts >= kSilentTimeoutsForLoss) {
+        if (!reconnect(error + " (" + std::to_string(kSilentTimeoutsForLoss) + " times in a row)")) break;
+        continue;
       }
       Warn(error + "; still waiting");
       continue;
     }
     if (status == FrameStatus::kError) {
+      if (live) {
+        if (!reconnect(error)) break;
+        continue;
+      }
       Error(error);
-      exit_code = live ? kExitCameraError : kExitInputError;
+      exit_code = kExitInputError;
       break;
     }
     consecutive_timeouts = 0;
+    attempts_since_frame = 0;
     ++frames_in;
     if (frame.grey.cols != calibration.image_width || frame.grey.rows != calibration.image_height) {
       Error(options.calib_path + ": calibration is for " + std::to_string(calibration.image_width) + "x" +
@@ -368,23 +483,37 @@ int RunTrack(const TrackAppOptions& options) {
       exit_code = kExitBadCalibration;
       break;
     }
+    if (realign) {  // first frame of a reopened camera
+      index_offset = last_row_index + 1;
+      const TimestampNs arrival = frame.arrival_ns > 0 ? frame.arrival_ns : SteadyNowNs();
+      t_offset_ns = processed == 0 ? 0 : last_t_ns + (arrival - last_arrival_ns) - frame.t_ns;
+      realign = false;
+    }
+    frame.index += index_offset;
+    frame.t_ns += t_offset_ns;
     if (processed == 0) first_t_ns = frame.t_ns;
 
-    // Live commands: applied before this frame is tracked (a save stores the last tracked frame).
-    if (inbox) {
-      std::lock_guard<std::mutex> lock(inbox->mutex);
-      for (const Command& command : inbox->commands) tracker->Submit(command);
-      inbox->commands.clear();
-      for (const std::string& message : inbox->errors) Warn(message);
-      inbox->errors.clear();
+    // Commands of this frame (--events) and live ones (stdin) are applied before the frame is tracked, so a
+    // target, reset or delete shows in this frame's row; a save stores the pose and view of this very frame, so
+    // it (and every event after it on the same frame) is applied once the frame is tracked, before its row is
+    // written. `0 save start` therefore saves frame 0.
+    apply_live_commands();
+    due.clear();
+    std::vector<Command> after_tracking;
+    if (schedule.TakeDue(frame.index, &due) > 0) {
+      bool saw_save = false;
+      for (const Command& command : due) {
+        saw_save = saw_save || command.type == CommandType::kSave;
+        if (saw_save) {
+          after_tracking.push_back(command);
+        } else {
+          tracker->Submit(command);
+        }
+      }
     }
     TrackerResult result = tracker->Process(frame);
-    // Events of frame N: applied once frame N is tracked and before its row is written, so `N save A` stores the
-    // pose and view of frame N (as optix-eval and the simulator's ground truth read it) and `N target A` shows
-    // in row N.
-    due.clear();
-    if (schedule.TakeDue(frame.index, &due) > 0) {
-      for (const Command& command : due) tracker->Submit(command);
+    if (!after_tracking.empty()) {
+      for (const Command& command : after_tracking) tracker->Submit(command);
       const std::vector<CommandOutcome> applied = tracker->ApplyPendingCommands();
       for (const CommandOutcome& outcome : applied) {
         if (outcome.command.type == CommandType::kQuit) result.quit_requested = true;
@@ -395,6 +524,9 @@ int RunTrack(const TrackAppOptions& options) {
     const TimestampNs done_ns = SteadyNowNs();
     ReportOutcomes(result.commands, frame.index, options.quiet);
     ++processed;
+    last_row_index = frame.index;
+    last_t_ns = frame.t_ns;
+    last_arrival_ns = frame.arrival_ns > 0 ? frame.arrival_ns : done_ns;
     if (result.status == TrackStatus::kLost) ++lost;
     if (result.status == TrackStatus::kDegraded) ++degraded;
     processing_ms.push_back(result.processing_ms);
@@ -438,7 +570,14 @@ int RunTrack(const TrackAppOptions& options) {
   progress.Finish();
   const double wall_s = elapsed_s();
   signals.set_source(nullptr);
-  source->Interrupt();
+  std::int64_t received = received_before + frames_in;
+  std::int64_t dropped = dropped_before;
+  if (source) {
+    source->Interrupt();
+    auto* latest = dynamic_cast<LatestFrameSource*>(source.get());
+    received = latest ? received_before + latest->frames_received() : frames_in;
+    dropped += source->frames_dropped();
+  }
   if (options.display) cv::destroyWindow(kWindow);
 
   // Events scheduled after the last frame (and live commands not yet applied) still take effect.
@@ -459,13 +598,12 @@ int RunTrack(const TrackAppOptions& options) {
     struct rusage usage {};
     getrusage(RUSAGE_SELF, &usage);
     nlohmann::json stats;
-    stats["input"] = source->description();
+    stats["input"] = source_description;
     stats["mode"] = TrackerModeName(options.mode);
     stats["live"] = live;
-    auto* latest = dynamic_cast<LatestFrameSource*>(source.get());
-    stats["frames_in"] = latest ? latest->frames_received() : frames_in;
+    stats["frames_in"] = received;
     stats["frames_processed"] = processed;
-    stats["frames_dropped"] = source->frames_dropped();
+    stats["frames_dropped"] = dropped;
     stats["frames_lost"] = lost;
     stats["frames_degraded"] = degraded;
     stats["tracking_ms_median"] = Percentile(processing_ms, 0.5);
@@ -476,6 +614,9 @@ int RunTrack(const TrackAppOptions& options) {
     stats["wall_s"] = wall_s;
     stats["peak_memory_mb"] = static_cast<double>(usage.ru_maxrss) / 1024.0;
     stats["output_lines_dropped"] = writer.lines_dropped();
+    stats["camera_outages"] = outages;
+    stats["camera_reconnects"] = reconnects;
+    stats["camera_outage_s"] = outage_s;
     std::ofstream file(options.stats_path);
     file << stats.dump(2) << "\n";
     file.close();
@@ -485,7 +626,7 @@ int RunTrack(const TrackAppOptions& options) {
     }
   }
   Info(options.quiet, "processed " + std::to_string(processed) + " frames (" + std::to_string(lost) + " lost, " +
-                          std::to_string(source->frames_dropped()) + " dropped) in " +
+                          std::to_string(dropped) + " dropped) in " +
                           std::to_string(static_cast<int>(wall_s * 1000.0 + 0.5)) + " ms");
   return exit_code;
 }

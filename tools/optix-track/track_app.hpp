@@ -41,7 +41,17 @@ struct TrackAppOptions {
   long long max_frames = 0;
   /// Testing aid: extra time spent per frame after tracking, ms (simulates a slow tracker).
   double slow_ms = 0.0;
+  /// Live sources: a camera that fails (e.g. "camera disconnected") or is silent for kSilentTimeoutsForLoss
+  /// timeouts in a row is reopened up to this many times (0: exit 5 at once). While it is away, outage rows
+  /// (status lost, the held pose, reason "camera disconnected...") mark the gap in the output.
+  int reconnect_attempts = 10;
+  /// Wait before the first reconnect attempt, ms; doubled after every failed attempt, up to reconnect_max_delay_ms.
+  int reconnect_delay_ms = 500;
+  int reconnect_max_delay_ms = 5000;
 };
+
+/// Timeouts (--timeout-ms each) in a row after which a silent camera counts as lost.
+constexpr int kSilentTimeoutsForLoss = 3;
 
 /// Runs the tool; writes results to the output and one-line messages to stderr. Returns an ExitCode.
 int RunTrack(const TrackAppOptions& options);

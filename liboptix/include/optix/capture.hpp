@@ -57,6 +57,10 @@ struct CaptureOptions {
   int v4l2_buffer_count = 2;
   /// Aravis: stream buffers queued to the driver.
   int aravis_buffer_count = 4;
+  /// Aravis: GenICam pixel format to request (Mono8, Mono12, Mono16, RGB8, BGR8, BayerRG8, BayerGR8, BayerGB8,
+  /// BayerBG8; colour and Bayer data are converted to grey). Empty: Mono8, else Mono16, else Mono12. Open fails,
+  /// naming the format, when the camera does not offer it; frames in any other format are refused.
+  std::string aravis_pixel_format;
   /// Cameras: longest wait for one frame before Next() reports a timeout, ms.
   int timeout_ms = 2000;
   /// Wrap live sources in LatestFrameSource (capture thread + single-slot mailbox). Off: the caller reads the
@@ -156,9 +160,14 @@ bool AravisSupported();
 bool EnableAravisFakeInterface();
 
 /// GenICam camera through the Aravis C API (USB3 Vision or GigE Vision). Sets Mono8 (falls back to Mono16 /
-/// Mono12 scaled to 8 bits when the camera lacks it), and exposure, gain, frame rate and size when requested.
-/// t_ns is the camera's timestamp when it has one, otherwise host arrival. Live, blocking: wrap in
-/// LatestFrameSource (OpenFrameSource does). Not available without OPTIX_WITH_ARAVIS (Open fails with a message).
+/// Mono12 scaled to 8 bits when the camera lacks it) or CaptureOptions::aravis_pixel_format, and exposure, gain,
+/// frame rate and size when requested. t_ns is the camera's timestamp when it has one, otherwise host arrival.
+/// Live, blocking: wrap in LatestFrameSource (OpenFrameSource does). Not available without OPTIX_WITH_ARAVIS
+/// (Open fails with a message).
+///
+/// Disconnects: when the device reports it lost control of the camera (GigE Vision heartbeat, a few seconds after
+/// the camera went silent), Next() returns kError "camera disconnected (control lost)". The source cannot be
+/// reopened; a caller that wants to reconnect destroys it and opens a new one (optix-track does, with backoff).
 class AravisSource : public FrameSource {
  public:
   /// device_id empty: the first camera found.
