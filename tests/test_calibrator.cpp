@@ -5,9 +5,14 @@
 #include <catch2/catch.hpp>
 
 #include <Eigen/Geometry>
+#include <opencv2/core/persistence.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <string>
 
 using namespace optix;
 
@@ -68,6 +73,44 @@ double MaxDistortionDifferencePx(const CameraCalibration& truth, const CameraCal
   return worst;
 }
 
+// The same over the covered region proper: every 4th pixel inside the convex hull of the used corners, at the
+// pixel's ideal normalized point under the `reference` model (the truth, or a published calibration).
+double CoveredDistortionDifferencePx(const CameraCalibration& reference, const IntrinsicsResult& result) {
+  std::vector<cv::Point2f> corners;
+  for (const ViewReport& view : result.views) {
+    if (view.used) corners.insert(corners.end(), view.corners_px.begin(), view.corners_px.end());
+  }
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(corners, hull);
+  CameraCalibration a = reference, b = result.calibration;
+  a.floor_distance_mm = b.floor_distance_mm = 1.0;
+  const FloorCamera ta(a), tb(b);
+  const Eigen::Matrix2d K = reference.camera_matrix.topLeftCorner<2, 2>();
+  double worst = 0.0;
+  for (int v = 0; v < reference.image_height; v += 4) {
+    for (int u = 0; u < reference.image_width; u += 4) {
+      if (cv::pointPolygonTest(hull, cv::Point2f(static_cast<float>(u), static_cast<float>(v)), false) < 0) continue;
+      Eigen::Vector3d ray;
+      if (!ta.PixelToRay(Eigen::Vector2d(u, v), &ray)) continue;
+      worst = std::max(worst, (K * (ta.DistortNormalized(ray.head<2>()) - tb.DistortNormalized(ray.head<2>()))).norm());
+    }
+  }
+  return worst;
+}
+
+// The technician's view set of docs/calibration.md: 20 views, the board close enough to fill 80-100 % of the
+// image width, tilted 15-45 degrees.
+sim::CheckerboardSetOptions TechnicianSet(std::uint64_t seed) {
+  sim::CheckerboardSetOptions set;
+  set.board = {9, 6, 20.0, -1.0};
+  set.num_views = 20;
+  set.min_width_fraction = 0.8;
+  set.max_width_fraction = 1.0;
+  set.max_tilt_deg = 45.0;
+  set.seed = seed;
+  return set;
+}
+
 }  // namespace
 
 TEST_CASE("Rendered checkerboard corners are detected at their true pixels", "[calibrator][sim]") {
@@ -94,15 +137,12 @@ TEST_CASE("Rendered checkerboard corners are detected at their true pixels", "[c
 
 TEST_CASE("Intrinsics recover the true K and distortion", "[calibrator][intrinsics]") {
   const CameraCalibration truth = TrueCamera();
-  sim::CheckerboardSetOptions set;
-  set.board = {9, 6, 20.0, -1.0};
-  set.num_views = 14;
-  set.seed = 11;
+  const sim::CheckerboardSetOptions set = TechnicianSet(11);
   const std::vector<sim::CheckerboardView> views = sim::RenderCheckerboardSet(truth, set);
   const IntrinsicsResult result = CalibrateIntrinsics(ToImages(views), BoardOptions(set.board));
   INFO(result.message);
   REQUIRE(result.ok());
-  CHECK(result.num_used_views == 14);
+  CHECK(result.num_used_views == 20);
   CHECK(result.rms_px < 0.2);
   const Eigen::Matrix3d& K = result.calibration.camera_matrix;
   // Targets of the issue: focal length within 0.1 %, principal point within 0.5 px, distortion within 0.1 px
@@ -111,10 +151,20 @@ TEST_CASE("Intrinsics recover the true K and distortion", "[calibrator][intrinsi
   CHECK(std::abs(K(1, 1) / truth.camera_matrix(1, 1) - 1.0) < 1e-3);
   CHECK(std::abs(K(0, 2) - truth.camera_matrix(0, 2)) < 0.5);
   CHECK(std::abs(K(1, 2) - truth.camera_matrix(1, 2)) < 0.5);
-  CHECK(MaxDistortionDifferencePx(truth, result.calibration, result.coverage.max_corner_radius) < 0.1);
+  CHECK(CoveredDistortionDifferencePx(truth, result) < 0.1);
+  CHECK(MaxDistortionDifferencePx(truth, result.calibration, result.coverage.max_corner_radius) < 0.2);
   CHECK(result.coverage.covered_fraction > 0.6);
   CHECK(result.whole_image_valid);
-  CHECK(result.std_dev.size() == 9);
+  // Close views pin the principal point: its standard deviation is small, and no warning is given.
+  REQUIRE(result.std_dev.size() == 9);
+  CHECK(result.principal_point_constrained);
+  CHECK(result.std_dev[2] < 0.25);
+  CHECK(result.std_dev[3] < 0.25);
+  CHECK(result.coverage.num_close_views >= 12);
+  CHECK(result.coverage.num_tilted_views >= 10);
+  for (const std::string& warning : result.warnings) CHECK(warning.find("principal point") == std::string::npos);
+  CHECK(IntrinsicsParameterNames(5) ==
+        std::vector<std::string>{"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"});
   CHECK_FALSE(result.calibration.IsValid(nullptr));  // floor distance still unknown
 }
 
@@ -234,6 +284,79 @@ TEST_CASE("Scale target gives floor distance and tilt", "[calibrator][scale]") {
   // The thesis pipeline's lambda: the thesis claims +-0.01 mm/px (about 7 %).
   const double true_lambda = truth.floor_distance_mm / std::sqrt(truth.camera_matrix(0, 0) * truth.camera_matrix(1, 1));
   CHECK(std::abs(result.mm_per_px / true_lambda - 1.0) < 0.07);
+}
+
+TEST_CASE("A scale-target symbol at the image border is rejected, not mis-refined", "[calibrator][scale][errors]") {
+  // Found by bench_calibration: a symbol cut by the image edge was refined 2 px off (clamped samples) and
+  // tilted the measured floor normal by 1 degree.
+  CameraCalibration truth = TrueCamera();
+  truth.floor_normal_cam = TiltedNormal(0.7, 280.0);
+  sim::ScaleTargetSpec target;
+  target.side_mm = 58.0;
+  target.symbol_radius_mm = 13.0;
+  sim::SceneRenderOptions render;
+  render.seed = 702;
+  const sim::ScaleTargetImage scene = sim::RenderScaleTarget(truth, target, SE2::FromMmDeg(3.0, 12.0, 17.0), render);
+  ScaleTargetOptions options;
+  options.target_side_mm = target.side_mm;
+  const ScaleTargetDetection detection = DetectScaleTarget(scene.image, options);
+  CHECK_FALSE(detection.found);
+  CHECK(detection.message.find("border") != std::string::npos);
+  options.max_centre_fit_rms_px = 0.0;
+  CHECK_FALSE(options.IsValid(nullptr));
+}
+
+// OpenCV's sample chessboard photographs (samples/data/left01..14.jpg, 9x6 inner corners, 640x480, another
+// camera than ours) against OpenCV's published calibration of them (samples/data/left_intrinsics.yml, written by
+// its calibration sample with a fixed aspect ratio). See testdata/README.md.
+TEST_CASE("Real photographs: agrees with OpenCV's published calibration of its sample images", "[calibrator][real]") {
+  const std::string dir = std::string(OPTIX_TESTDATA_DIR) + "/opencv_left/";
+  std::vector<CalibrationImage> images;
+  for (const char* name : {"left01", "left02", "left03", "left04", "left05", "left06", "left07", "left08", "left09",
+                           "left11", "left12", "left13", "left14"}) {
+    const std::string path = dir + name + ".jpg";
+    images.push_back({path, cv::imread(path, cv::IMREAD_GRAYSCALE)});
+    REQUIRE_FALSE(images.back().image.empty());
+  }
+  cv::FileStorage fs(dir + "left_intrinsics.yml", cv::FileStorage::READ);
+  REQUIRE(fs.isOpened());
+  cv::Mat K_ref, D_ref;
+  fs["camera_matrix"] >> K_ref;
+  fs["distortion_coefficients"] >> D_ref;
+  const double ref_rms = static_cast<double>(fs["avg_reprojection_error"]);
+  REQUIRE(K_ref.rows == 3);
+  REQUIRE(D_ref.total() == 5);
+
+  IntrinsicsOptions options;
+  options.detection.cols = 9;
+  options.detection.rows = 6;
+  options.square_mm = 25.0;
+  const IntrinsicsResult result = CalibrateIntrinsics(images, options);
+  INFO(result.message);
+  REQUIRE(result.ok());
+  CHECK(result.num_used_views == 13);
+  // Our corners fit better than the reference's (0.39 px: its 23x23 cornerSubPix window puts left02 at 1.18 px).
+  CHECK(result.rms_px < ref_rms);
+  const Eigen::Matrix3d& K = result.calibration.camera_matrix;
+  const double f_ref = K_ref.at<double>(0, 0);
+  // Tolerances from the reference's own uncertainty: leaving one view out of OpenCV's pipeline moves f over
+  // 534.0..536.5 px and cy over 233.7..236.2 px (left02 alone moves f by 1.9 px and cy by 1.9 px). Measured:
+  // f 532.8 / 532.9 (-0.6 %), cx +0.2 px, cy -1.8 px.
+  CHECK(std::abs(K(0, 0) / f_ref - 1.0) < 0.01);
+  CHECK(std::abs(K(1, 1) / f_ref - 1.0) < 0.01);
+  CHECK(std::abs(K(0, 1)) < 1e-9);
+  CHECK(std::abs(K(0, 2) - K_ref.at<double>(0, 2)) < 1.5);
+  CHECK(std::abs(K(1, 2) - K_ref.at<double>(1, 2)) < 3.0);
+  // The lens models agree where the corners were (same K, distortion difference), to a pixel.
+  CameraCalibration reference = result.calibration;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) reference.camera_matrix(r, c) = K_ref.at<double>(r, c);
+  }
+  reference.distortion_coefficients.assign(D_ref.begin<double>(), D_ref.end<double>());
+  CHECK(CoveredDistortionDifferencePx(reference, result) < 1.0);
+  // A hand-held set without close views: the tool must say that the principal point is weakly pinned.
+  CHECK_FALSE(result.principal_point_constrained);
+  CHECK(result.std_dev[2] > 0.25);
 }
 
 TEST_CASE("Scale target failure paths", "[calibrator][scale][errors]") {

@@ -218,6 +218,8 @@ bool CheckerboardSetOptions::IsValid(std::string* error) const {
   if (!render.IsValid(error)) return false;
   if (num_views < 1) return fail("num_views must be >= 1");
   if (min_distance_mm < 0.0 || max_distance_mm < min_distance_mm) return fail("need 0 <= min_distance_mm <= max_distance_mm");
+  if (!(min_width_fraction > 0.0) || !(max_width_fraction >= min_width_fraction) || max_width_fraction > 2.0)
+    return fail("need 0 < min_width_fraction <= max_width_fraction <= 2");
   if (!(max_tilt_deg >= 0.0 && max_tilt_deg < 80.0)) return fail("max_tilt_deg must be in [0, 80)");
   if (!(max_roll_deg >= 0.0)) return fail("max_roll_deg must be >= 0");
   if (!(border_px >= 0.0)) return fail("border_px must be >= 0");
@@ -284,8 +286,8 @@ std::vector<CheckerboardView> RenderCheckerboardSet(const CameraCalibration& cam
   const double board_width_mm = (board.cols + 1) * board.square_mm + 2.0 * margin;
   double min_d = options.min_distance_mm, max_d = options.max_distance_mm;
   if (max_d <= 0.0) {
-    min_d = camera.camera_matrix(0, 0) * board_width_mm / (0.75 * width);
-    max_d = camera.camera_matrix(0, 0) * board_width_mm / (0.45 * width);
+    min_d = camera.camera_matrix(0, 0) * board_width_mm / (options.max_width_fraction * width);
+    max_d = camera.camera_matrix(0, 0) * board_width_mm / (options.min_width_fraction * width);
   }
   const Eigen::Vector3d centre_board((board.cols - 1) * board.square_mm / 2.0,
                                      (board.rows - 1) * board.square_mm / 2.0, 0.0);

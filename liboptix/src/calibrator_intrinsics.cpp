@@ -97,7 +97,15 @@ bool IntrinsicsOptions::IsValid(std::string* error) const {
   if (!(outlier_abs_px > 0.0)) return fail("outlier_abs_px must be > 0");
   if (!(max_rms_px > 0.0)) return fail("max_rms_px must be > 0");
   if (coverage_cols < 1 || coverage_rows < 1) return fail("coverage grid must be at least 1x1");
+  if (!(max_principal_point_std_px > 0.0)) return fail("max_principal_point_std_px must be > 0");
+  if (!(close_view_fraction > 0.0 && close_view_fraction <= 1.0)) return fail("close_view_fraction must be in (0, 1]");
   return true;
+}
+
+std::vector<std::string> IntrinsicsParameterNames(int num_distortion_coefficients) {
+  static const char* const kNames[] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"};
+  const int n = 4 + std::max(0, std::min(8, num_distortion_coefficients));
+  return std::vector<std::string>(kNames, kNames + n);
 }
 
 ChessboardDetection DetectChessboard(const cv::Mat& image, const ChessboardDetectionOptions& options) {
@@ -176,6 +184,16 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CalibrationImage>& images
     view.found = detection.found;
     view.detector = detection.detector;
     view.corners_px = detection.corners_px;
+    if (view.found) {
+      float min_x = FLT_MAX, min_y = FLT_MAX, max_x = -FLT_MAX, max_y = -FLT_MAX;
+      for (const cv::Point2f& p : view.corners_px) {
+        min_x = std::min(min_x, p.x);
+        max_x = std::max(max_x, p.x);
+        min_y = std::min(min_y, p.y);
+        max_y = std::max(max_y, p.y);
+      }
+      view.span_fraction = std::max((max_x - min_x) / image.image.cols, (max_y - min_y) / image.image.rows);
+    }
     if (!view.found) view.reason = "no " + std::to_string(cols) + "x" + std::to_string(rows) + " checkerboard found";
     found += view.found ? 1 : 0;
     result.views.push_back(view);
@@ -227,8 +245,12 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CalibrationImage>& images
     used.erase(used.begin() + (worst - run.view_rms.begin()));
   }
   for (size_t k = 0; k < used.size(); ++k) {
-    result.views[used[k]].used = true;
-    result.views[used[k]].rms_px = run.view_rms[k];
+    ViewReport& view = result.views[used[k]];
+    view.used = true;
+    view.rms_px = run.view_rms[k];
+    cv::Matx33d rotation;
+    cv::Rodrigues(run.rvecs[k], rotation);
+    view.board_tilt_deg = RadToDeg(std::acos(std::min(1.0, std::abs(rotation(2, 2)))));
   }
   result.num_used_views = static_cast<int>(used.size());
   result.rms_px = run.rms_px;
@@ -288,6 +310,11 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CalibrationImage>& images
       }
     }
   }
+  for (const ViewReport& view : result.views) {
+    if (!view.used) continue;
+    if (view.span_fraction >= options.close_view_fraction) ++coverage.num_close_views;
+    if (view.board_tilt_deg >= 20.0) ++coverage.num_tilted_views;
+  }
   const int covered = static_cast<int>(std::count_if(coverage.corners_per_cell.begin(), coverage.corners_per_cell.end(),
                                                      [](int n) { return n > 0; }));
   coverage.covered_fraction = static_cast<double>(covered) / coverage.corners_per_cell.size();
@@ -319,6 +346,32 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CalibrationImage>& images
     result.warnings.push_back("corners reach normalized radius " + Format(coverage.max_corner_radius) +
                               " of the image's " + Format(coverage.image_radius) +
                               ": the distortion beyond is extrapolated");
+  }
+
+  // The principal point is the parameter Zhang's method pins worst: its one-sigma uncertainty (from the
+  // covariance of the fit) tells whether the view set constrains it, independent of how small the RMS is.
+  const double std_cx = result.std_dev.size() > 3 ? result.std_dev[2] : 0.0;
+  const double std_cy = result.std_dev.size() > 3 ? result.std_dev[3] : 0.0;
+  result.principal_point_constrained = result.std_dev.size() > 3 && std_cx <= options.max_principal_point_std_px &&
+                                       std_cy <= options.max_principal_point_std_px;
+  if (!result.principal_point_constrained) {
+    result.warnings.push_back(
+        "the views do not pin the principal point (std cx " + Format(std_cx) + " px, cy " + Format(std_cy) +
+        " px > " + Format(options.max_principal_point_std_px, 2) + " px; " + std::to_string(coverage.num_close_views) +
+        " close views): add views with the board so close that it fills most of the image (its inner corners spanning "
+        "at least " + Format(100.0 * options.close_view_fraction, 0) +
+        " % of it), tilted 15-45 degrees in different directions");
+  }
+  // k3 (and the rational terms) are only determined by corners far from the centre; an insignificant k3 is
+  // extrapolated, not measured.
+  if (num_coefficients >= 5 && result.std_dev.size() > 8) {
+    const double k3 = calibration.distortion_coefficients[4], std_k3 = result.std_dev[8];
+    if (std_k3 > std::abs(k3)) {
+      result.warnings.push_back("k3 = " + Format(k3, 4) + " +- " + Format(std_k3, 4) +
+                                " is not determined by these views (corners reach normalized radius " +
+                                Format(coverage.max_corner_radius) + " of " + Format(coverage.image_radius) +
+                                "): use --model 4, or add views with corners near the image corners");
+    }
   }
 
   if (run.rms_px > options.max_rms_px) {

@@ -144,6 +144,7 @@ bool ScaleTargetOptions::IsValid(std::string* error) const {
   if (!(canny_low >= 0.0) || !(canny_high > canny_low)) return fail("Canny needs 0 <= low < high");
   if (!(lines_rho_px > 0.0) || !(lines_theta_deg > 0.0) || lines_votes < 1) return fail("Hough lines need rho, theta, votes > 0");
   if (saddle_half_window_px < 0 || !(saddle_sigma_px >= 0.0)) return fail("saddle window and sigma must be >= 0");
+  if (!(max_centre_fit_rms_px > 0.0)) return fail("max_centre_fit_rms_px must be > 0");
   if (!(max_side_ratio > 1.0)) return fail("max_side_ratio must be > 1");
   return true;
 }
@@ -202,7 +203,19 @@ ScaleTargetDetection DetectScaleTarget(const cv::Mat& image, const ScaleTargetOp
     int half = options.saddle_half_window_px;
     if (half == 0) half = std::max(3, std::min(15, static_cast<int>(0.3 * radii[i])));
     Eigen::Vector2d refined = centres[i];
-    if (!RefineSaddle(smoothed, half, &refined)) {
+    // The fit window (and the smoothing under it) must lie inside the image: clamped samples at the border
+    // would pull the saddle point by pixels (a symbol cut by the image edge).
+    const double margin = half + 1.0 + std::ceil(3.0 * options.saddle_sigma_px);
+    auto inside = [&](const Eigen::Vector2d& p) {
+      return p.x() >= margin && p.y() >= margin && p.x() <= grey.cols - 1 - margin && p.y() <= grey.rows - 1 - margin;
+    };
+    if (!inside(refined) || !RefineSaddle(smoothed, half, &refined) || !inside(refined)) {
+      if (!inside(refined)) {
+        detection.message = "symbol at (" + Format(centres[i].x(), 1) + ", " + Format(centres[i].y(), 1) +
+                            ") px is too close to the image border for sub-pixel refinement: move the target "
+                            "toward the image centre";
+        return detection;
+      }
       detection.message = "symbol at (" + Format(centres[i].x(), 1) + ", " + Format(centres[i].y(), 1) +
                           ") px has no saddle point at its centre (not a crash-dummy symbol?)";
       return detection;
@@ -269,16 +282,23 @@ ScaleResult CalibrateScale(const std::vector<CalibrationImage>& images, const Ca
       const std::vector<Eigen::Vector2d> pixels(report.detection.centres_px.begin(), report.detection.centres_px.end());
       Eigen::Matrix3d R;
       Eigen::Vector3d t;
-      if (detail::EstimatePlanePose(lens, model, pixels, &R, &t, &report.reprojection_rms_px)) {
+      if (!detail::EstimatePlanePose(lens, model, pixels, &R, &t, &report.reprojection_rms_px)) {
+        report.detection.found = false;
+        report.detection.message = "pose of the target could not be computed";
+      } else if (report.reprojection_rms_px > options.max_centre_fit_rms_px) {
+        // Four centres of a flat square fit a plane pose to a few thousandths of a pixel; a larger residual
+        // means a mis-refined centre (glare, a crease, a symbol cut off), which would tilt the floor normal.
+        report.detection.found = false;
+        report.detection.message = "the four centres do not fit a flat square (rms " +
+                                   Format(report.reprojection_rms_px) + " px > " +
+                                   Format(options.max_centre_fit_rms_px) + " px): a symbol is mis-detected";
+      } else {
         detail::FloorFromPlanePose(R, t, options.target_thickness_mm, &report.floor_distance_mm,
                                    &report.floor_normal_cam);
         report.tilt_deg = detail::TiltDeg(report.floor_normal_cam);
         distances.push_back(report.floor_distance_mm);
         normals.push_back(report.floor_normal_cam);
         lambdas.push_back(report.thesis_mm_per_px);
-      } else {
-        report.detection.found = false;
-        report.detection.message = "pose of the target could not be computed";
       }
     }
     result.images.push_back(report);

@@ -10,8 +10,10 @@
 #include "optix/calibrator.hpp"
 
 #include <CLI/CLI.hpp>
+#include <opencv2/core/persistence.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -108,6 +110,30 @@ void Save(const std::string& path, const std::string& ros_path, const optix::Cam
   }
 }
 
+// Adds the one-sigma standard deviations of the intrinsics to a written calibration file (YAML or XML; the
+// loader ignores keys it does not know). SaveCalibrationFile has no field for them, so they are appended here.
+void AppendIntrinsicsUncertainty(const std::string& path, const optix::IntrinsicsResult& result) {
+  std::string ext = path.size() >= 5 ? path.substr(path.size() - 5) : path;
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (ext == ".json") {
+    std::cout << "note: standard deviations are not stored in JSON calibration files\n";
+    return;
+  }
+  try {
+    cv::FileStorage fs(path, cv::FileStorage::APPEND);
+    if (!fs.isOpened()) throw std::runtime_error("cannot reopen the file");
+    const std::vector<std::string> names =
+        optix::IntrinsicsParameterNames(static_cast<int>(result.calibration.distortion_coefficients.size()));
+    fs << "intrinsics_std_dev" << "{";
+    for (size_t i = 0; i < result.std_dev.size() && i < names.size(); ++i) fs << names[i] << result.std_dev[i];
+    fs << "}";
+    fs << "principal_point_constrained" << (result.principal_point_constrained ? 1 : 0);
+    fs << "calibration_views_used" << result.num_used_views;
+  } catch (const std::exception& e) {
+    throw WriteFailed(path + ": cannot add the standard deviations: " + e.what());
+  }
+}
+
 void PrintFloor(const optix::FloorGeometryResult& result) {
   std::cout << "floor distance   " << Fixed(result.floor_distance_mm) << " mm";
   if (result.num_used_images > 1) {
@@ -146,6 +172,10 @@ int RunIntrinsics(const std::string& board, double square_mm, int model, int min
   for (const optix::ViewReport& view : result.views) {
     std::cout << (view.used ? "  used     " : "  REJECTED ") << view.name;
     if (view.rms_px >= 0.0) std::cout << "  rms " << Fixed(view.rms_px) << " px";
+    if (view.used) {
+      std::cout << "  tilt " << Fixed(view.board_tilt_deg, 0) << " deg  span " << Fixed(100.0 * view.span_fraction, 0)
+                << " %";
+    }
     if (!view.detector.empty()) std::cout << "  (" << view.detector << ")";
     if (!view.reason.empty()) std::cout << "  " << view.reason;
     std::cout << "\n";
@@ -156,15 +186,21 @@ int RunIntrinsics(const std::string& board, double square_mm, int model, int min
   }
   const optix::CameraCalibration& c = result.calibration;
   std::cout << result.message << "\n";
-  std::cout << "fx " << Fixed(c.camera_matrix(0, 0)) << "  fy " << Fixed(c.camera_matrix(1, 1)) << "  cx "
-            << Fixed(c.camera_matrix(0, 2)) << "  cy " << Fixed(c.camera_matrix(1, 2)) << " px";
-  if (result.std_dev.size() >= 4) {
-    std::cout << "  (std " << Fixed(result.std_dev[0]) << " " << Fixed(result.std_dev[1]) << " " << Fixed(result.std_dev[2])
-              << " " << Fixed(result.std_dev[3]) << ")";
+  // Every parameter with its one-sigma standard deviation (covariance of the fit, cv::calibrateCameraExtended).
+  const std::vector<std::string> names = optix::IntrinsicsParameterNames(static_cast<int>(c.distortion_coefficients.size()));
+  std::vector<double> values = {c.camera_matrix(0, 0), c.camera_matrix(1, 1), c.camera_matrix(0, 2), c.camera_matrix(1, 2)};
+  values.insert(values.end(), c.distortion_coefficients.begin(), c.distortion_coefficients.end());
+  for (size_t i = 0; i < values.size(); ++i) {
+    const int precision = i < 4 ? 3 : 6;
+    std::cout << "  " << std::left << std::setw(3) << names[i] << std::right << " " << std::setw(12)
+              << Fixed(values[i], precision);
+    if (i < result.std_dev.size()) std::cout << " +- " << Fixed(result.std_dev[i], precision);
+    std::cout << (i < 4 ? " px" : "") << "\n";
   }
-  std::cout << "\ndistortion";
-  for (double d : c.distortion_coefficients) std::cout << " " << Fixed(d, 6);
-  std::cout << "\nlens model invertible up to normalized radius "
+  std::cout << "principal point " << (result.principal_point_constrained ? "constrained" : "NOT constrained")
+            << " by the views (" << result.coverage.num_close_views << " close views, "
+            << result.coverage.num_tilted_views << " tilted >= 20 deg)\n";
+  std::cout << "lens model invertible up to normalized radius "
             << (std::isfinite(result.max_valid_radius) ? Fixed(result.max_valid_radius) : std::string("infinity"))
             << (result.whole_image_valid ? " (whole image valid)" : " (outer image masked)") << "\n";
   PrintCoverage(result.coverage);
@@ -196,6 +232,7 @@ int RunIntrinsics(const std::string& board, double square_mm, int model, int min
               << " mm written): run 'optix-calibrate scale' or 'optix-calibrate floor' next\n";
   }
   Save(out, ros, calibration);
+  AppendIntrinsicsUncertainty(out, result);
   return kExitOk;
 }
 

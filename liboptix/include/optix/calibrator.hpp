@@ -92,6 +92,13 @@ struct IntrinsicsOptions {
   /// Coverage grid over the image for the report (cells across and down).
   int coverage_cols = 8;
   int coverage_rows = 6;
+  /// A warning (not a refusal) when the one-sigma standard deviation of cx or cy exceeds this, px: the views do
+  /// not pin the principal point. Zhang's method needs close views (board filling most of the image, tilted) for
+  /// that; with distant views only, cx/cy are uncertain by ~0.5 px even when the RMS is small.
+  double max_principal_point_std_px = 0.25;
+  /// A view whose inner corners span at least this fraction of the image width or height counts as "close" (a
+  /// 9x6 board of 10x7 squares filling 80 % of the image width spans about 55 % with its inner corners).
+  double close_view_fraction = 0.5;
 
   bool IsValid(std::string* error) const;
 };
@@ -103,6 +110,10 @@ struct ViewReport {
   bool used = false;        ///< in the final calibration
   double rms_px = -1.0;     ///< RMS reprojection error in the final (or rejecting) calibration; -1 if none
   std::string reason;       ///< why it is not used (empty when used)
+  /// Angle between the board normal and the optical axis, degrees (used views; -1 otherwise).
+  double board_tilt_deg = -1.0;
+  /// Larger of the corners' bounding-box width / image width and height / image height (found views).
+  double span_fraction = 0.0;
   std::vector<cv::Point2f> corners_px;
 };
 
@@ -115,6 +126,10 @@ struct CoverageReport {
   double max_corner_radius = 0.0;
   /// Largest normalized radius of the image (its farthest corner pixel), for comparison.
   double image_radius = 0.0;
+  /// Used views whose corners span at least IntrinsicsOptions::close_view_fraction of the image, and used views
+  /// with the board tilted by 20 degrees or more.
+  int num_close_views = 0;
+  int num_tilted_views = 0;
 };
 
 struct IntrinsicsResult {
@@ -131,11 +146,18 @@ struct IntrinsicsResult {
   /// infinity when it never does) and whether every image pixel lies inside it.
   double max_valid_radius = 0.0;
   bool whole_image_valid = false;
-  /// One-sigma standard deviations from calibrateCamera: fx, fy, cx, cy, k1, k2, p1, p2, k3[, k4, k5, k6].
+  /// One-sigma standard deviations from cv::calibrateCameraExtended (the covariance of the fit scaled by the
+  /// residual variance): fx, fy, cx, cy, then one per distortion coefficient (k1, k2, p1, p2[, k3[, k4, k5, k6]]).
   std::vector<double> std_dev;
+  /// False when std_dev of cx or cy exceeds IntrinsicsOptions::max_principal_point_std_px (a warning says why).
+  bool principal_point_constrained = false;
 
   bool ok() const { return status == CalibrationStatus::kOk; }
 };
+
+/// Names of the entries of IntrinsicsResult::std_dev for a model with num_distortion_coefficients (4, 5 or 8):
+/// "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6".
+std::vector<std::string> IntrinsicsParameterNames(int num_distortion_coefficients);
 
 /// Calibrates K and distortion from checkerboard images (thesis section 2.2.3.1).
 IntrinsicsResult CalibrateIntrinsics(const std::vector<CalibrationImage>& images, const IntrinsicsOptions& options);
@@ -172,6 +194,9 @@ struct ScaleTargetOptions {
   /// A detection is rejected when its four sides differ by more than this ratio (longest / shortest, on the
   /// undistorted centres) - the target is a square.
   double max_side_ratio = 1.25;
+  /// An image is rejected when its four refined centres fit the pose of a flat square worse than this (RMS, px):
+  /// a mis-refined centre would tilt the measured floor normal.
+  double max_centre_fit_rms_px = 0.1;
 
   bool IsValid(std::string* error) const;
 };

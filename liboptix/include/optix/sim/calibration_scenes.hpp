@@ -76,9 +76,14 @@ CheckerboardView RenderCheckerboardView(const CameraCalibration& camera, const C
 struct CheckerboardSetOptions {
   CheckerboardSpec board;
   int num_views = 12;
-  /// Board distance along the optical axis, mm. 0 = chosen so the board spans about 45-75 % of the image width.
+  /// Board distance along the optical axis, mm. 0 = from the width fractions below.
   double min_distance_mm = 0.0;
   double max_distance_mm = 0.0;
+  /// When the distances are 0: the board (with its margin, untilted) spans this fraction of the image width at
+  /// the farthest and the nearest distance. Close views (0.8-1.0) pin the principal point about twice as well as
+  /// distant ones (0.45-0.75): see docs/calibration.md.
+  double min_width_fraction = 0.45;
+  double max_width_fraction = 0.75;
   /// Largest tilt of the board out of the image plane, degrees (the views draw 15 deg .. this).
   double max_tilt_deg = 40.0;
   /// Largest rotation of the board within its plane, degrees.
