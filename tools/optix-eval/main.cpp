@@ -2,8 +2,11 @@
 // Thin main: flags -> EvalOptions / OptotrakImportOptions -> RunEval / RunOptotrakImport / RunTable.
 #include "eval_app.hpp"
 
+#include "../cli_checks.hpp"
+
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <iostream>
 #include <sstream>
 
@@ -24,11 +27,14 @@ bool ParseTriple(const std::string& text, Eigen::Vector3d* value) {
   char c1 = 0, c2 = 0;
   double x = 0, y = 0, z = 0;
   if (!(in >> x >> c1 >> y >> c2 >> z) || c1 != ',' || c2 != ',') return false;
+  if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return false;
   in >> std::ws;
   if (!in.eof()) return false;
   *value = Eigen::Vector3d(x, y, z);
   return true;
 }
+
+using optix::tools::FiniteIn;
 
 }  // namespace
 
@@ -40,6 +46,7 @@ int main(int argc, char** argv) {
       "(Figs. 53-56), and bias/precision of every error series (ASTM F2554: n, mean, sd, RMS, p95, max) with the "
       "run's conditions."};
   app.footer(kExitCodes);
+  optix::tools::OneLineErrors(app, "optix-eval");
   app.set_version_flag("--version", std::string("optix-eval ") + OPTIX_EVAL_VERSION);
   app.require_subcommand(0, 1);
 
@@ -58,20 +65,27 @@ int main(int argc, char** argv) {
   app.add_option("--manifest", eval.manifest_path,
                  "Simulator manifest with the run's conditions (default: manifest.json beside --truth, if any)");
   app.add_option("--condition", conditions, "KEY=VALUE added to the report's conditions (repeatable; e.g. mode=thesis)");
-  app.add_option("--segments", segments, "RPE segment lengths in mm of truth path")->delimiter(',')->capture_default_str();
+  app.add_option("--segments", segments, "RPE segment lengths in mm of truth path")->delimiter(',')
+      ->check(FiniteIn(1e-3, 1e7))
+      ->capture_default_str();
   app.add_option("--return-radius-mm", eval.evaluation.reposition_radius_mm,
                  "The truth within this distance of a saved position counts as a return")
+      ->check(FiniteIn(1e-3, 1e7))
       ->capture_default_str();
   app.add_option("--leave-radius-mm", eval.evaluation.reposition_leave_mm,
                  "The truth must first go farther than this from a saved position before returns count")
+      ->check(FiniteIn(1e-3, 1e7))
       ->capture_default_str();
   app.add_option("--envelope-min-distance-mm", eval.evaluation.envelope_min_distance_mm,
                  "Error/distance ratios count only after this much travel")
+      ->check(FiniteIn(0.0, 1e7))
       ->capture_default_str();
   app.add_option("--rpe-step", eval.evaluation.rpe_start_step, "Start an RPE segment at every N-th frame")
+      ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
   app.add_option("--max-dt-s", eval.max_dt_s,
-                 "Time association tolerance when an input is TUM (default: half the median truth frame interval)");
+                 "Time association tolerance when an input is TUM (default: half the median truth frame interval)")
+      ->check(FiniteIn(0.0, 3600.0));
   app.add_flag("--no-align", no_align,
                "Compare poses in their own world frames instead of relative to the first common frame");
   app.add_flag("--quiet", eval.quiet, "Do not print the summary table");
@@ -100,10 +114,12 @@ int main(int argc, char** argv) {
   optotrak_cmd
       ->add_option("--heading-offset-deg", optotrak.reconstruction.heading_offset_deg,
                    "Base X axis, degrees CCW from the marker 2 -> marker 1 direction")
+      ->check(FiniteIn(-360.0, 360.0))
       ->capture_default_str();
   optotrak_cmd
       ->add_option("--plane-tolerance-mm", optotrak.floor.inlier_tolerance_mm,
                    "Floor points farther than this from the plane are outliers (<= 0: least squares on all)")
+      ->check(FiniteIn(-1e7, 1e7))
       ->capture_default_str();
 
   std::vector<std::string> table_reports;
