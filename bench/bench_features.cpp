@@ -267,13 +267,20 @@ struct Totals {
   double detect_ms = 0.0, describe_ms = 0.0, match_ms = 0.0, fit_ms = 0.0, loop_ms = 0.0;
   double features = 0.0, matches = 0.0, inliers = 0.0;
   int lost = 0;
-  std::vector<double> trans_drift_pct;  // one per sequence
-  std::vector<double> rot_drift_pct;    // per sequence with >= 5 deg cumulative rotation, else NaN
+  std::vector<double> trans_drift_pct;  // one per sequence with a drift figure (DriftPct::valid)
+  std::vector<double> rot_drift_pct;    // the same sequences; NaN below 5 deg cumulative rotation
+  int sequences_lost = 0;               // sequences without a drift figure (too many lost frames)
 };
 
+// Drift of one sequence. A sequence where a pipeline lost more than kMaxLostFraction of the frames has no drift
+// figure: its pose stood still while the truth moved, and on the out-and-back patterns the final error of a
+// tracker that never moved is zero.
 struct DriftPct {
   double translation = 0.0, rotation = 0.0;  // rotation NaN below 5 deg of cumulative rotation
+  int lost = 0, frames = 0;
+  bool valid = true;
 };
+constexpr double kMaxLostFraction = 0.1;
 
 struct Pipeline {
   std::string detector_name;
@@ -283,6 +290,7 @@ struct Pipeline {
   const char* thesis = "";  // the thesis's finding for this pipeline
   std::map<std::string, Totals> by_texture;
   std::vector<DriftPct> by_sequence;
+  int sequence_lost = 0, sequence_frames = 0;  // of the current sequence
   // Per sequence state.
   std::unique_ptr<PoseAccumulator> accumulator;
   std::vector<TrajectorySample> estimate;
@@ -497,7 +505,8 @@ int Run(const Args& args) {
         if (cur_pts.size() >= 3) M = cv::estimateAffinePartial2D(cur_pts, prev_pts, inlier_mask);
         const double fit_ms = ThreadCpuMs() - t0;
         if (M.empty() || !cv::checkRange(M)) {
-          ++tot.lost;  // no motion: the pose is held and the next frame is compared with this one (thesis)
+          ++tot.lost;
+          ++p.sequence_lost;  // no motion: the pose is held and the next frame is compared with this one (thesis)
         } else {
           // Eq. 22-23: rotation atan2(R21, R11), translation (Tx, Ty), scale ignored; image (u right, v down) to
           // cam frame (X = +u, Y = -v), lambda-scaled.
@@ -508,6 +517,7 @@ int Run(const Args& args) {
         }
         p.estimate.push_back(TrajectorySample{truth.frame, truth.t_s, p.accumulator->T_world_base()});
         ++tot.frames;
+        ++p.sequence_frames;
         tot.detect_ms += d.detect_ms;
         tot.describe_ms += d.describe_ms;
         tot.match_ms += match_ms;
@@ -531,11 +541,12 @@ int Run(const Args& args) {
       if (timed) {
         Totals& tot = optix_row.by_texture[seq.texture];
         ++tot.frames;
+        ++optix_row.sequence_frames;
         tot.loop_ms += track_ms;
         tot.features += r.num_features;
         tot.matches += r.num_matches;
         tot.inliers += r.num_inliers;
-        if (r.status == TrackStatus::kLost) ++tot.lost;
+        if (r.status == TrackStatus::kLost) ++tot.lost, ++optix_row.sequence_lost;
         optix_accumulator.AddCameraMotion(r.T_prev_cur);
       }
       optix_estimate.push_back(TrajectorySample{truth.frame, truth.t_s, optix_accumulator.T_world_base()});
@@ -544,13 +555,22 @@ int Run(const Args& args) {
     auto evaluate = [&](const std::vector<TrajectorySample>& estimate, Pipeline* p) {
       const TrajectoryEvaluation e = EvaluateTrajectory(AssociateByFrame(seq.truth, estimate), {}, {});
       // Rotation drift is a ratio to the cumulative rotation: meaningless on (nearly) straight paths.
-      const DriftPct drift{e.translation_drift_pct, e.cumulative_rotation_deg >= 5.0
-                                                        ? e.rotation_drift_pct
-                                                        : std::numeric_limits<double>::quiet_NaN()};
+      DriftPct drift;
+      drift.translation = e.translation_drift_pct;
+      drift.rotation =
+          e.cumulative_rotation_deg >= 5.0 ? e.rotation_drift_pct : std::numeric_limits<double>::quiet_NaN();
+      drift.lost = p->sequence_lost;
+      drift.frames = p->sequence_frames;
+      drift.valid = drift.lost <= kMaxLostFraction * drift.frames;
       Totals& tot = p->by_texture[seq.texture];
-      tot.trans_drift_pct.push_back(drift.translation);
-      tot.rot_drift_pct.push_back(drift.rotation);
+      if (drift.valid) {
+        tot.trans_drift_pct.push_back(drift.translation);
+        tot.rot_drift_pct.push_back(drift.rotation);
+      } else {
+        ++tot.sequences_lost;
+      }
       p->by_sequence.push_back(drift);
+      p->sequence_lost = p->sequence_frames = 0;
     };
     for (Pipeline& p : pipelines) evaluate(p.estimate, &p);
     evaluate(optix_estimate, &optix_row);
@@ -568,7 +588,8 @@ int Run(const Args& args) {
               "%dx%d thesis lens, %.1f fps, %.0f mm/s, %.0f mm (rotation: 20 deg about a pivot 500 mm away), "
               "seed %llu. Times: thread CPU ms per frame on one OpenCV thread (undistortion excluded: %.2f ms "
               "thesis remap, %.2f ms OPTIX rectification). "
-              "Lost: frames without a motion (fewer than 3 matches or no fit; the pose is held) / frames. "
+              "Lost: frames without a motion (fewer than 3 matches or no fit; the pose is held) / frames; a "
+              "sequence with more than 10 %% of its frames lost has no drift figure (\"seq. lost\"). "
               "Drift: final error / path (translation), final yaw error / cumulative rotation (rotation, sequences "
               "with >= 5 deg only); mean (max) over the sequences of the floor.\n\n",
               sequences.size(), sequence_list.c_str(), args.width, args.height, args.fps, args.speed_mm_s,
@@ -582,10 +603,15 @@ int Run(const Args& args) {
                  const char* thesis) {
     const double n = t.frames > 0 ? static_cast<double>(t.frames) : std::numeric_limits<double>::quiet_NaN();
     const double loop = t.loop_ms / n;
-    const std::string trans = Fmt("%.3f", Mean(t.trans_drift_pct)) + " (" + Fmt("%.3f", Max(t.trans_drift_pct)) + ")";
-    const std::string rot = std::isfinite(Mean(t.rot_drift_pct))
-                                ? Fmt("%.2f", Mean(t.rot_drift_pct)) + " (" + Fmt("%.2f", Max(t.rot_drift_pct)) + ")"
-                                : std::string("n/a");
+    const std::string lost_note =
+        t.sequences_lost > 0 ? ", " + std::to_string(t.sequences_lost) + " seq. lost" : std::string();
+    std::string trans = "lost", rot = "lost";
+    if (!t.trans_drift_pct.empty()) {
+      trans = Fmt("%.3f", Mean(t.trans_drift_pct)) + " (" + Fmt("%.3f", Max(t.trans_drift_pct)) + ")" + lost_note;
+      rot = std::isfinite(Mean(t.rot_drift_pct))
+                ? Fmt("%.2f", Mean(t.rot_drift_pct)) + " (" + Fmt("%.2f", Max(t.rot_drift_pct)) + ")" + lost_note
+                : std::string("n/a") + lost_note;
+    }
     std::printf("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n",
                 name.c_str(), floor.c_str(), Fmt("%.2f", loop).c_str(), Fmt("%.0f", 1000.0 / loop).c_str(),
                 split ? Fmt("%.2f", t.detect_ms / n).c_str() : "-",
@@ -613,8 +639,13 @@ int Run(const Args& args) {
   std::printf("\n");
   auto per_sequence = [&](const Pipeline& p) {
     std::printf("| %s |", p.name.c_str());
-    for (const DriftPct& d : p.by_sequence)
-      std::printf(" %s / %s |", Fmt("%.3f", d.translation).c_str(), Fmt("%.2f", d.rotation).c_str());
+    for (const DriftPct& d : p.by_sequence) {
+      if (d.valid) {
+        std::printf(" %s / %s |", Fmt("%.3f", d.translation).c_str(), Fmt("%.2f", d.rotation).c_str());
+      } else {
+        std::printf(" lost %d/%d |", d.lost, d.frames);
+      }
+    }
     std::printf("\n");
   };
   for (const Pipeline& p : pipelines) per_sequence(p);
