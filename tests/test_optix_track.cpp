@@ -337,3 +337,24 @@ TEST_CASE("optix-track bad inputs: exit codes and one-line messages", "[optix_tr
   CHECK(run.code == 5);
   CHECK(run.err.find("/dev/video99") != std::string::npos);
 }
+
+TEST_CASE("optix-track events: applied before their frame is tracked, a save and what follows it after", "[optix_track]") {
+  // 3 target A fails (A is saved only at frame 5); 5 save A + 5 target A: A holds frame 5's pose and row 5 already
+  // shows the target; 8 untarget: row 8 has none; 9 quit: row 9 is the last one.
+  const std::string events = Data().path("order_events.txt");
+  std::ofstream(events) << "3 target A\n5 save A\n5 target A\n8 untarget\n9 quit\n";
+  const Run run = Track(Calib() + " " + Pattern() + " --events " + events);
+  INFO(run.err);
+  REQUIRE(run.code == 0);
+  const auto rows = ParseCsv(run.out);
+  REQUIRE(rows.size() == 11);  // header + frames 0..9
+  CHECK(rows.back()[0] == "9");
+  CHECK(rows[4][8].empty());
+  CHECK(rows[6][8] == "A");
+  CHECK(rows[6][11] == "0.000");  // row 5: at the position just saved
+  CHECK(rows[8][8] == "A");
+  CHECK(rows[9][8].empty());
+  CHECK(run.err.find("frame 3: target failed") != std::string::npos);
+  CHECK(run.err.find("frame 5: saved 'A'") != std::string::npos);
+  CHECK(rows[0].back() == "reason");
+}
