@@ -165,7 +165,15 @@ extract_text() {
         while (start > 1 && line[start - 1] ~ /[^[:space:]]/ && line[start - 1] !~ /^#/) start--
         for (i = start; i <= NR; i++) print line[i]
       }' "$output"
-  fi | awk 'NF { while (blank > 0) { print ""; blank-- } print; started = 1; next } started { blank++ }'
+  fi | awk '
+    # Blank lines around every table (a table right after a paragraph line is not a table everywhere), none at
+    # the start or the end.
+    NF {
+      is_table = /^\|/
+      if (started && (blank > 0 || is_table != was_table)) print ""
+      blank = 0; print; started = 1; was_table = is_table; next
+    }
+    started { blank++ }'
 }
 
 # select_tables SPEC TEXT_FILE: all | last | N (1-based) markdown table(s) of the text.
@@ -250,7 +258,7 @@ for name in "${NAMES[@]}"; do
   START=$SECONDS
   if [[ -n "$saved" ]]; then
     [[ -f "$saved" ]] || die "--from $name=$saved: no such file"
-    DISPLAY="output of $saved"
+    if command_for "$name" 2>/dev/null; then DISPLAY="$DISPLAY  # output read from $saved"; else DISPLAY="output of $saved"; fi
     [[ $DRY -eq 1 ]] || cp "$saved" "$output"
   else
     if ! command_for "$name"; then FAILED+=("$name (not built)"); continue; fi

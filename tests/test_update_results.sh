@@ -45,6 +45,7 @@ echo ""
 echo "Beta caption without a marker line"
 echo "| beta | 7 |"
 echo "|---|---|"
+echo "Note right after the table."
 EOF
 cat >"$T/build/bench/bench_broken" <<'EOF'
 #!/usr/bin/env bash
@@ -139,6 +140,10 @@ grep -qx "## bench_beta" "$T/results.md" || fail "no new section for bench_beta 
 grep -qF "| beta | 7 |" <<<"$(between "$T/results.md" bench_beta)" || fail "bench_beta table not in its new block"
 grep -q "Beta caption without a marker" <<<"$(between "$T/results.md" bench_beta)" || fail "caption before the table lost"
 grep -q "beta noise\|beta progress" <<<"$(between "$T/results.md" bench_beta)" && fail "text before the caption was kept"
+[[ -z "$(grep -xF -A1 "Beta caption without a marker line" "$T/results.md" | tail -n 1)" ]] ||
+  fail "no blank line between the caption and its table"
+[[ "$(grep -B1 -xF "Note right after the table." "$T/results.md" | head -n 1)" == "" ]] ||
+  fail "no blank line between a table and the text after it"
 grep -qF "| beta | 7 |" <<<"$(between "$T/README.md" bench_beta)" || fail "README tables=1 block not updated"
 
 # 4. A failing benchmark and one without a table: exit 1, their blocks untouched, the others still spliced.
@@ -154,6 +159,10 @@ grep -qF "args []" <<<"$(between "$T/results.md" bench_alpha)" || fail "the full
 
 # 5. --from: a saved output instead of running.
 printf '<!-- bench_alpha -->\n| saved | 1 |\n|---|---|\n' >"$T/saved.out"
+run --only bench_alpha --from "bench_alpha=$T/saved.out" "$T/build"
+[[ $RC -eq 0 ]] || fail "--from with a build: exit $RC: $(cat "$T/log")"
+grep -qF "\`$T/build/bench/bench_alpha  # output read from $T/saved.out\`" <<<"$(between "$T/results.md" bench_alpha)" ||
+  fail "--from does not record the benchmark's command and the file"
 run --only bench_alpha --from "bench_alpha=$T/saved.out" "$T/nonexistent-build"
 [[ $RC -eq 0 ]] || fail "--from: exit $RC: $(cat "$T/log")"
 grep -qF "\`output of $T/saved.out\`" <<<"$(between "$T/results.md" bench_alpha)" || fail "--from not recorded as the command"
