@@ -210,7 +210,9 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 3; ++i) {
       sim::SceneRenderOptions render;
       render.seed = 100 * trial + i;
-      const SE2 placement = SE2::FromMmDeg(3.0 * i - 3.0, 2.0 * trial - 2.0, 10.0 * i - 10.0 + trial);
+      // The procedure keeps the whole target well inside the image (symbols cut by the border are refused):
+      // the target is moved a few mm between images, rotated up to 20 degrees.
+      const SE2 placement = SE2::FromMmDeg(3.0 * i - 3.0, 1.5 * (trial % 5) - 3.0, 10.0 * i - 10.0 + trial);
       const sim::ScaleTargetImage scene = sim::RenderScaleTarget(camera, target, placement, render);
       if (trial == 0 && i == 0 && !image_dir.empty()) cv::imwrite(image_dir + "/scale_target.png", scene.image);
       images.push_back({"target" + std::to_string(i), scene.image});
