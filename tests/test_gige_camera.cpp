@@ -326,7 +326,7 @@ std::vector<Row> Rows(const std::string& csv_path) {
 
 }  // namespace
 
-TEST_CASE("optix-track reads arv-fake-gv-camera over GigE Vision on loopback, stops on quit and on SIGINT",
+TEST_CASE("optix-track reads arv-fake-gv-camera over GigE Vision on loopback: quit, latest frame, SIGINT",
           "[gige][optix_track]") {
   if (!HaveStockCamera()) return;
   LoopbackLock lock;
@@ -355,10 +355,11 @@ TEST_CASE("optix-track reads arv-fake-gv-camera over GigE Vision on loopback, st
   REQUIRE(rows.size() >= 11);
   CHECK(rows[0][0] == "frame");
 
-  // Stopped by SIGINT: exit 0, every row flushed.
+  // A slow tracker (150 ms a frame at 25 fps) takes the newest frame; stopped by SIGINT: exit 0, rows flushed.
   const std::string out2 = Data().path("stock_sigint.csv"), err2 = Data().path("stock_sigint.err");
+  const std::string stats2 = Data().path("stock_sigint.json");
   Child again({kTrackExe, "--calib", Data().path("calib_512.yaml"), "--input", "aravis:127.0.0.1", "--quiet",
-               "--output", out2},
+               "--output", out2, "--slow-ms", "150", "--stats", stats2},
               out2 + ".stdout", err2, false);
   REQUIRE(WaitFor([&] { return RowCount(out2) >= 5; }, std::chrono::seconds(30)));
   again.Signal(SIGINT);
@@ -368,6 +369,10 @@ TEST_CASE("optix-track reads arv-fake-gv-camera over GigE Vision on loopback, st
   const auto rows2 = ParseCsv(Slurp(out2));
   REQUIRE(rows2.size() >= 6);
   CHECK(rows2.back().size() == rows2[0].size());  // the last row is complete
+  const nlohmann::json s2 = nlohmann::json::parse(Slurp(stats2));
+  CHECK(s2["frames_dropped"].get<int>() > 0);
+  CHECK(s2["frames_in"].get<int>() > s2["frames_processed"].get<int>());
+  CHECK(std::stoll(rows2.back()[0]) > static_cast<long long>(rows2.size()) - 1);  // gaps: the dropped frames
 }
 
 TEST_CASE("optix-track survives kill -9 of arv-fake-gv-camera: outage rows, held pose and points, reconnect",
