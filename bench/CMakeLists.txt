@@ -24,3 +24,8 @@ optix_set_warnings(bench_render)
 add_executable(bench_soak bench_soak.cpp)
 target_link_libraries(bench_soak PRIVATE optix optix_sim)
 optix_set_warnings(bench_soak)
+
+# LoopCloser per-frame cost by frame kind at 1288x964 and 644x482, pose-graph solve and map bytes against map size.
+add_executable(bench_loop_closer bench_loop_closer.cpp)
+target_link_libraries(bench_loop_closer PRIVATE optix optix_sim)
+optix_set_warnings(bench_loop_closer)

@@ -122,10 +122,10 @@ int main(int argc, char** argv) {
               calibration.image_height, window_size);
   std::printf("%9s %8s %10s %9s %9s %6s %8s %6s %7s\n", "first", "frames", "mean_ms", "p99_ms", "rss_MiB", "lost",
               "degraded", "loops", "reloc");
-  Window window, first_window;
+  Window window, first_window, last_window;
   double first_rss = 0.0;
   long total_lost = 0, total_loops = 0, total_reloc = 0, failed_commands = 0;
-  double max_jump_mm = 0.0;
+  double max_jump_mm = 0.0, max_fix_step_mm = 0.0;
   SE2 previous;
   bool previous_ok = false;
   cv::Mat noise(calibration.image_height, calibration.image_width, CV_16S);
@@ -167,9 +167,15 @@ int main(int argc, char** argv) {
     if (result.loop_closed) ++window.loops;
     if (result.relocalized) ++window.relocalized;
     // Largest frame-to-frame pose change on tracked frames (the truth moves at most 1.6 mm per frame).
+    // Frames fixed against a stored view (loop_inliers > 0) are corrections, counted apart.
     if (result.status != TrackStatus::kLost && previous_ok && !result.relocalized && !result.loop_closed &&
         !result.graph_optimized && result.mode == LocalizationMode::kRelative) {
-      max_jump_mm = std::max(max_jump_mm, (result.T_world_base.translation_mm() - previous.translation_mm()).norm());
+      const double step_mm = (result.T_world_base.translation_mm() - previous.translation_mm()).norm();
+      if (result.loop_inliers > 0) {
+        max_fix_step_mm = std::max(max_fix_step_mm, step_mm);
+      } else {
+        max_jump_mm = std::max(max_jump_mm, step_mm);
+      }
     }
     previous = result.T_world_base;
     previous_ok = result.status != TrackStatus::kLost;
@@ -180,15 +186,23 @@ int main(int argc, char** argv) {
         first_window = window;
         first_rss = rss;
       }
+      last_window = window;
       total_lost += window.lost;
       total_loops += window.loops;
       total_reloc += window.relocalized;
       window = Window();
     }
   }
-  std::printf("start: %.1f MiB; end: %.1f MiB; lost frames %ld, loop closures %ld, relocalizations %ld, "
-              "saved positions %zu, failed commands %ld, largest relative step %.2f mm\n",
-              first_rss, RssMiB(), total_lost, total_loops, total_reloc, tracker.saved_positions().size(),
-              failed_commands, max_jump_mm);
+  auto mean = [](const std::vector<double>& v) {
+    double sum = 0.0;
+    for (double x : v) sum += x;
+    return v.empty() ? 0.0 : sum / static_cast<double>(v.size());
+  };
+  std::printf("start: %.1f MiB; end: %.1f MiB; per-frame mean %.3f ms in the first %ld frames, %.3f ms in the last "
+              "%ld; lost frames %ld, loop closures %ld, relocalizations %ld, saved positions %zu, failed commands %ld, "
+              "largest relative step %.2f mm, largest step on a loop fix %.2f mm\n",
+              first_rss, RssMiB(), mean(first_window.ms), first_window.frames, mean(last_window.ms), last_window.frames,
+              total_lost, total_loops, total_reloc, tracker.saved_positions().size(), failed_commands, max_jump_mm,
+              max_fix_step_mm);
   return 0;
 }

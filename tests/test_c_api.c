@@ -274,22 +274,18 @@ int main(void) {
   CHECK(failed == 0);
   CHECK(optix_tracker_saved_count(tracker) == 0);
   CHECK(optix_tracker_submit_quit(tracker) == OPTIX_OK);
-  REQUIRE(scene_render_frame(10, pixels, stride) == 0);
+  /* The base rests where reset was pressed (frame 40 again): reset re-zeroed the pose there, the distance
+   * travelled restarts, and the pose stays localized. */
+  REQUIRE(scene_render_frame(SCENE_FRAMES - 1, pixels, stride) == 0);
   REQUIRE(optix_tracker_process(tracker, pixels, SCENE_WIDTH, SCENE_HEIGHT, stride, 41LL * 33333333, &result) ==
           OPTIX_OK);
   CHECK(result.quit_requested);
   CHECK(!result.has_target);
-  CHECK(result.distance_mm == 0.0); /* the distance travelled restarts with the reset */
-  /* Saved positions are gone but the keyframe map is kept: the new segment is either relocalized against it
-   * (then the pose is that of frame 10 in the old world) or not yet (then it restarted at the origin). */
-  Truth(10, &x, &y, &yaw);
   printf("after reset: (%.3f, %.3f) mm %.3f deg, localized %d\n", result.x_mm, result.y_mm, result.yaw_deg,
          result.localized);
-  if (result.localized) {
-    CHECK(fabs(result.x_mm - x) < 1.0 && fabs(result.y_mm - y) < 1.0 && fabs(result.yaw_deg - yaw) < 0.2);
-  } else {
-    CHECK(fabs(result.x_mm) < 0.01 && fabs(result.y_mm) < 0.01);
-  }
+  CHECK(result.localized);
+  CHECK(fabs(result.x_mm) < 0.5 && fabs(result.y_mm) < 0.5 && fabs(result.yaw_deg) < 0.05);
+  CHECK(result.distance_mm < 0.5);
 
   optix_tracker_destroy(tracker);
   free(pixels);

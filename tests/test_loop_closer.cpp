@@ -300,7 +300,11 @@ TEST_CASE("LoopCloser: persistence and a restart that relocalizes over a saved p
 TEST_CASE("LoopCloser: loop closure corrects the trajectory and later saved positions", "[loop_closer]") {
   const CameraCalibration calibration = Calibration();
   test::SyntheticFloor floor(27, 800.0);
-  LoopCloser closer(calibration, LoopCloserOptions());
+  // The solve on the calling thread (0) and on the worker thread, applied 15 frames later (the default).
+  LoopCloserOptions options;
+  options.graph_apply_delay_frames = GENERATE(0, 15);
+  INFO("graph_apply_delay_frames " << options.graph_apply_delay_frames);
+  LoopCloser closer(calibration, options);
   Drive drive(floor, &closer, calibration);
   drive.scale_error = 0.003;
   drive.yaw_bias_rad = DegToRad(0.01);
@@ -320,10 +324,12 @@ TEST_CASE("LoopCloser: loop closure corrects the trajectory and later saved posi
   const double saved_error_before = PositionError(saved_before, saved_truth);
   // Drive on along the first side: the loop closes on the old keyframes.
   bool closed = false, optimized = false;
-  drive.Line(&truth, Eigen::Vector2d(0.0, 200.0), 10.0, [&](const LoopCloserResult& r, const SE2&) {
+  auto watch = [&](const LoopCloserResult& r, const SE2&) {
     closed |= r.loop_closed;
     optimized |= r.graph_optimized;
-  });
+  };
+  drive.Line(&truth, Eigen::Vector2d(0.0, 200.0), 10.0, watch);
+  drive.Line(&truth, Eigen::Vector2d(0.0, 160.0), 10.0, watch);  // 16 more frames: the delayed solve applies
   CHECK(closed);
   CHECK(optimized);
   CHECK(closer.num_optimizations() >= 1);
@@ -361,4 +367,88 @@ TEST_CASE("LoopCloser: misuse and options", "[loop_closer]") {
   CHECK_THROWS_AS(closer.SavePosition(""), std::invalid_argument);
   CHECK_THROWS_AS(closer.Process(FrameFeatures(), SE2(std::nan(""), 0, 0), TrackStatus::kOk, 1), std::invalid_argument);
   CHECK(std::string(LocalizationModeName(LocalizationMode::kAbsolute)) == "absolute");
+}
+
+TEST_CASE("LoopCloser: revisiting mapped floor adds no keyframes and keeps the graph bounded", "[loop_closer]") {
+  const CameraCalibration calibration = Calibration();
+  test::SyntheticFloor floor(31, 800.0);
+  LoopCloser closer(calibration, LoopCloserOptions());
+  Drive drive(floor, &closer, calibration);
+  SE2 truth;
+  drive.Step(truth);
+  std::vector<std::size_t> keyframes, edges;
+  int closures = 0;
+  double worst_mm = 0.0;
+  auto watch = [&](const LoopCloserResult& r, const SE2& t) {
+    closures += r.loop_closed ? 1 : 0;
+    worst_mm = std::max(worst_mm, PositionError(r.T_world_base, t));
+  };
+  for (int pass = 0; pass < 6; ++pass) {  // out 400 mm and back, six times
+    drive.Line(&truth, Eigen::Vector2d(0.0, 400.0), 8.0, watch);
+    drive.Line(&truth, Eigen::Vector2d(0.0, -400.0), 8.0, watch);
+    keyframes.push_back(closer.map().size());
+    edges.push_back(closer.Snapshot().edges.size());
+  }
+  INFO("keyframes after each pass " << keyframes[0] << " .. " << keyframes.back() << ", edges " << edges[0] << " "
+                                    << edges[1] << " .. " << edges.back() << ", loop closures " << closures);
+  CHECK(closures >= 10);
+  CHECK(keyframes.back() == keyframes[0]);  // the first pass mapped the floor; later passes only close loops
+  CHECK(edges.back() <= edges[1] + 4);      // an edge between two nodes replaces the earlier one
+  CHECK(worst_mm < 2.0);
+}
+
+TEST_CASE("LoopCloser: max_keyframes bounds the map", "[loop_closer]") {
+  const CameraCalibration calibration = Calibration();
+  test::SyntheticFloor floor(33, 800.0);
+  LoopCloserOptions options;
+  options.max_keyframes = 10;
+  LoopCloser closer(calibration, options);
+  Drive drive(floor, &closer, calibration);
+  SE2 truth;
+  drive.Step(truth);
+  drive.Line(&truth, Eigen::Vector2d(0.0, 600.0), 10.0);
+  CHECK(closer.map().size() == 10);
+  CHECK(drive.last().localized);
+  options.max_keyframes = -1;
+  CHECK_FALSE(options.IsValid(nullptr));
+}
+
+TEST_CASE("LoopCloser: Rezero moves the world to the current pose and keeps saved positions on the floor",
+          "[loop_closer][reset]") {
+  const CameraCalibration calibration = Calibration();
+  test::SyntheticFloor floor(35, 800.0);
+  LoopCloser closer(calibration, LoopCloserOptions());
+  Drive drive(floor, &closer, calibration);
+  SE2 truth;
+  drive.Step(truth);
+  drive.Line(&truth, Eigen::Vector2d(0.0, 100.0));
+  const SE2 saved_truth = truth;
+  closer.SavePosition("A");
+  const SE2 saved_before = closer.FindPosition("A")->T_world_base;
+  drive.Line(&truth, Eigen::Vector2d(60.0, 150.0));
+  drive.Turn(&truth, DegToRad(30.0), 5);
+  const SE2 at_reset = drive.last().T_world_base;
+  const SE2 keyframe0_before = closer.map().keyframes().front().T_world_base;
+  const SE2 truth_at_reset = truth;
+  closer.Rezero();
+  drive.RestartOdometry();  // the caller restarts its relative estimate with the reset
+  LoopCloserResult r = drive.Step(truth);
+  CHECK(r.localized);
+  CHECK(r.T_world_base.translation_mm().norm() < 1e-9);
+  CHECK(std::abs(r.T_world_base.yaw_rad()) < 1e-12);
+  // Saved positions and keyframes are the same places, now seen from the new origin.
+  const SE2 expected = at_reset.inverse() * saved_before;
+  CHECK(PositionError(closer.FindPosition("A")->T_world_base, expected) < 1e-9);
+  CHECK(PositionError(closer.map().keyframes().front().T_world_base, at_reset.inverse() * keyframe0_before) < 1e-9);
+  // Guidance to A and absolute mode on return work in the new frame.
+  closer.SetTarget("A");
+  r = drive.Step(truth);
+  const SE2 true_offset = truth_at_reset.inverse() * saved_truth;
+  CHECK(r.guidance.base_distance_mm == Approx(true_offset.translation_mm().norm()).margin(1.0));
+  truth = saved_truth;
+  r = drive.Step(truth);
+  r = drive.Step(truth);
+  CHECK(r.mode == LocalizationMode::kAbsolute);
+  CHECK(r.guidance.on_target);
+  CHECK(PositionError(r.T_world_base, expected) < 0.05);
 }

@@ -143,18 +143,50 @@ TEST_CASE("Tracker follows a rendered sequence and reports commands in the frame
   CHECK(outcomes[3].ok);
   CHECK(tracker.saved_positions().empty());
   CHECK(tracker.active_target().empty());
-  // A new segment: the keyframe map of the first one relocalizes it in the same world (or, until then, it is
-  // reported as not localized).
-  result = tracker.Process(Frames()[10]);
-  if (result.localized) {
-    CHECK((result.T_world_base.translation_mm() - TruePose(10).translation_mm()).norm() < 1.0);
-  } else {
-    CHECK(result.T_world_base.translation_mm().norm() < 0.01);
-  }
+  // Reset re-zeroed the pose at frame 40; the base still rests there: the origin, localized, no distance.
+  result = tracker.Process(Frames()[kFrames - 1]);
+  CHECK(result.localized);
+  CHECK(result.T_world_base.translation_mm().norm() < 0.5);
+  CHECK(std::abs(result.T_world_base.yaw_deg()) < 0.05);
+  CHECK(result.distance_mm < 0.5);
   CHECK_FALSE(result.guidance.has_target);
 
   tracker.Submit(Command{CommandType::kQuit, ""});
   CHECK(tracker.Process(Frames()[11]).quit_requested);
+}
+
+TEST_CASE("Tracker reset re-zeroes the pose where the base stands and keeps the saved positions",
+          "[tracker][reset]") {
+  Tracker tracker(SmallCamera(), TrackerOptions());
+  TrackerResult result;
+  for (int k = 0; k <= 20; ++k) {
+    if (k == 1) tracker.Save("start");  // the pose of frame 0
+    result = tracker.Process(Frames()[k]);
+  }
+  const SE2 before = result.T_world_base;
+  CHECK(before.translation_mm().norm() > 35.0);
+  tracker.Reset();
+  tracker.Target("start");
+  result = tracker.Process(Frames()[21]);
+  REQUIRE(result.commands.size() == 2);
+  CHECK(result.commands[0].ok);
+  CHECK(result.commands[0].message.find("re-zeroed") != std::string::npos);
+  // The origin is now frame 20's pose: frame 21 is one step (2.06 mm) from it, and nothing was lost.
+  const SE2 step = TruePose(20).inverse() * TruePose(21);
+  CHECK(result.localized);
+  CHECK((result.T_world_base.translation_mm() - step.translation_mm()).norm() < 0.3);
+  CHECK(result.distance_mm == Approx(step.translation_mm().norm()).margin(0.3));
+  // "start" is the same place on the floor, seen from the new origin.
+  const auto saved = tracker.saved_positions();
+  REQUIRE(saved.size() == 1);
+  const SE2 start_expected = TruePose(20).inverse() * TruePose(0);
+  CHECK((saved[0].T_world_base.translation_mm() - start_expected.translation_mm()).norm() < 1.0);
+  CHECK(std::abs(RadToDeg(WrapAngleRad(saved[0].T_world_base.yaw_rad() - start_expected.yaw_rad()))) < 0.1);
+  // Guidance back to it works in the new frame: on target at frame 40 (the true pose of frame 0).
+  for (int k = 22; k < kFrames; ++k) result = tracker.Process(Frames()[k]);
+  CHECK(result.guidance.on_target);
+  CHECK(result.guidance.base_distance_mm < 1.0);
+  CHECK((result.T_world_base.translation_mm() - start_expected.translation_mm()).norm() < 1.0);
 }
 
 TEST_CASE("Tracker writes the points file after every change and reloads it", "[tracker][points]") {

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <limits>
 #include <stdexcept>
+#include <unordered_map>
 
 namespace optix {
 namespace {
@@ -17,6 +19,28 @@ struct Verification {
   double residual_mm = 0.0;
   std::string reason;
 };
+
+// A pose-graph solve running on a worker thread: input copied at launch, result applied between frames.
+struct GraphJob {
+  std::future<std::pair<bool, std::unordered_map<int, SE2>>> result;  // usable, optimized node poses
+  long apply_at_frame = 0;  // applied by the first Process() of this frame count or later (waiting if needed)
+};
+
+// Solves a copy of the graph (no shared state: safe on any thread).
+std::pair<bool, std::unordered_map<int, SE2>> SolveGraph(std::vector<std::pair<int, SE2>> nodes, int fixed_id,
+                                                         std::vector<PoseGraphEdge> edges, PoseGraphOptions options) {
+  PoseGraph graph;
+  for (const auto& [id, pose] : nodes) graph.AddNode(id, pose);
+  graph.SetFixed(fixed_id);
+  for (const PoseGraphEdge& e : edges) graph.AddEdge(e);
+  const PoseGraphSummary summary = graph.Optimize(options);
+  std::unordered_map<int, SE2> poses;
+  if (summary.usable) {
+    poses.reserve(nodes.size());
+    for (const auto& node : nodes) poses.emplace(node.first, graph.node(node.first));
+  }
+  return {summary.usable, std::move(poses)};
+}
 
 double TranslationDistance(const SE2& a, const SE2& b) { return (a.translation_mm() - b.translation_mm()).norm(); }
 double YawDistanceRad(const SE2& a, const SE2& b) { return std::abs(WrapAngleRad(a.yaw_rad() - b.yaw_rad())); }
@@ -65,6 +89,9 @@ bool LoopCloserOptions::IsValid(std::string* error) const {
       !non_negative(odometry_sigma_deg_per_m) || !positive(loop_sigma_mm) || !positive(loop_sigma_deg))
     return fail("sigmas must be finite (minimum and loop sigmas > 0, slopes >= 0)");
   if (!pose_graph.IsValid(&sub)) return fail("pose_graph: " + sub);
+  if (graph_apply_delay_frames < 0) return fail("graph_apply_delay_frames must be >= 0");
+  if (max_keyframes < 0) return fail("max_keyframes must be >= 0");
+  if (relocalization_max_verifications < 1) return fail("relocalization_max_verifications must be >= 1");
   return true;
 }
 
@@ -93,7 +120,23 @@ struct LoopCloser::Impl {
   bool localized = true;
   int segment = 0;
   int next_segment = 1;
-  std::vector<int> segment_keyframes;  // ids of the current segment's keyframes, oldest first
+  // The current segment's chain of pose-graph nodes, oldest first: keyframes it inserted and old keyframes it
+  // was fixed against (adopted), each with its pose in this segment's odometry frame. Odometry edges join
+  // consecutive entries, so revisiting mapped floor adds no keyframes.
+  struct ChainNode {
+    int id = -1;
+    SE2 T_odom_base;
+  };
+  std::vector<ChainNode> chain;
+  // The keyframe the current world estimate hangs off (last fix), -1 when none: a later graph solve moves the
+  // current pose with it.
+  int anchor_keyframe = -1;
+  std::unique_ptr<GraphJob> job;  // pose-graph solve in flight
+  bool optimize_again = false;    // a loop edge disagreed while a solve was in flight
+  // Scratch reused from frame to frame (no allocation in the steady state).
+  FrameFeatures stored_scratch;
+  std::vector<FeatureMatch> matches_scratch;
+  std::vector<Eigen::Vector2d> fit_a_scratch, fit_b_scratch;
   bool odometry_reset_pending = false;
   bool in_absolute = false;
 
@@ -115,10 +158,12 @@ struct LoopCloser::Impl {
     return -1;
   }
 
+  // One of the last loop_min_keyframe_gap chain nodes: the odometry chain itself, not a loop.
   bool IsRecentChain(int keyframe_id) const {
-    const auto it = std::find(segment_keyframes.begin(), segment_keyframes.end(), keyframe_id);
-    if (it == segment_keyframes.end()) return false;
-    return std::distance(it, segment_keyframes.end()) <= options.loop_min_keyframe_gap;
+    const std::size_t n = std::min(chain.size(), static_cast<std::size_t>(options.loop_min_keyframe_gap));
+    for (std::size_t k = chain.size() - n; k < chain.size(); ++k)
+      if (chain[k].id == keyframe_id) return true;
+    return false;
   }
 
   double GateTranslationMm() const {
@@ -209,15 +254,28 @@ struct LoopCloser::Impl {
     k.t_ns = t_ns;
     CompactFeatures(features, options.keyframe_max_features, &k.points_cam_mm, &k.descriptors);
     const int id = map.Add(std::move(k));
-    if (!segment_keyframes.empty()) {
-      const Keyframe& last = map.keyframe(segment_keyframes.back());
-      edges.push_back(OdometryEdge(last.id, id, last.T_odom_base.inverse() * T_odom_base));
-    }
-    segment_keyframes.push_back(id);
+    if (!chain.empty()) AddEdge(OdometryEdge(chain.back().id, id, chain.back().T_odom_base.inverse() * T_odom_base));
+    chain.push_back({id, T_odom_base});
     return id;
   }
 
+  // Adds an edge, replacing an earlier one between the same two nodes (revisits then keep the graph bounded).
+  void AddEdge(const PoseGraphEdge& edge) {
+    for (PoseGraphEdge& e : edges) {
+      if ((e.from_id == edge.from_id && e.to_id == edge.to_id) || (e.from_id == edge.to_id && e.to_id == edge.from_id)) {
+        e = edge;
+        return;
+      }
+    }
+    edges.push_back(edge);
+  }
+
+  bool MapFull() const {
+    return options.max_keyframes > 0 && map.size() >= static_cast<std::size_t>(options.max_keyframes);
+  }
+
   bool NeedsKeyframe(const SE2& T_world_base) const {
+    if (MapFull()) return false;
     const Eigen::Vector2d cam = (T_world_base * T_base_cam).translation_mm();
     for (const KeyframeCandidate& c : map.QueryNear(cam, options.keyframe_spacing_mm)) {
       if (YawDistanceRad(map.keyframe(c.id).T_world_base, T_world_base) < DegToRad(options.keyframe_spacing_deg))
@@ -226,57 +284,112 @@ struct LoopCloser::Impl {
     return true;
   }
 
+  // Starts a pose-graph solve over the whole map (on a worker thread unless graph_apply_delay_frames is 0, then
+  // solved and applied at once). A solve already in flight is followed by another one when it is applied.
   void OptimizeGraph(LoopCloserResult* result) {
     if (map.size() < 2 || edges.empty()) return;
-    PoseGraph graph;
-    for (const Keyframe& k : map.keyframes()) graph.AddNode(k.id, k.T_world_base);
-    graph.SetFixed(map.keyframes().front().id);
-    for (const PoseGraphEdge& e : edges) graph.AddEdge(e);
-    const PoseGraphSummary summary = graph.Optimize(options.pose_graph);
-    if (!summary.usable) return;
-    for (const Keyframe& k : map.keyframes()) map.SetPose(k.id, graph.node(k.id));
-    for (SavedPosition& s : saved)
-      if (s.keyframe_id >= 0 && map.Contains(s.keyframe_id)) s.T_world_base = map.keyframe(s.keyframe_id).T_world_base;
-    ++num_optimizations;
-    result->graph_optimized = true;
+    if (job) {
+      optimize_again = true;
+      return;
+    }
+    std::vector<std::pair<int, SE2>> nodes;
+    nodes.reserve(map.size());
+    for (const Keyframe& k : map.keyframes()) nodes.emplace_back(k.id, k.T_world_base);
+    const int fixed = map.keyframes().front().id;
+    job = std::make_unique<GraphJob>();
+    job->apply_at_frame = frame_count + options.graph_apply_delay_frames;
+    if (options.graph_apply_delay_frames == 0) {
+      std::promise<std::pair<bool, std::unordered_map<int, SE2>>> done;
+      done.set_value(SolveGraph(std::move(nodes), fixed, edges, options.pose_graph));
+      job->result = done.get_future();
+      ApplyGraphJob(result);
+    } else {
+      job->result = std::async(std::launch::async, SolveGraph, std::move(nodes), fixed, edges, options.pose_graph);
+    }
+  }
+
+  // Applies a finished solve: the optimized keyframe poses; keyframes added since its launch, the current pose
+  // and the saved positions move with the keyframe the current estimate hangs off (its correction D), which
+  // keeps the last fix exact: T_world_base = D * (T_world_anchor * measurement) = T_world_anchor' * measurement.
+  void ApplyGraphJob(LoopCloserResult* result) {
+    auto [usable, poses] = job->result.get();
+    job.reset();
+    if (usable) {
+      SE2 D;
+      const auto anchor = poses.find(anchor_keyframe);
+      if (anchor != poses.end() && map.Contains(anchor_keyframe))
+        D = anchor->second * map.keyframe(anchor_keyframe).T_world_base.inverse();
+      for (const Keyframe& k : map.keyframes()) {
+        const auto it = poses.find(k.id);
+        map.SetPose(k.id, it != poses.end() ? it->second : D * k.T_world_base);
+      }
+      for (SavedPosition& s : saved)
+        if (s.keyframe_id >= 0 && map.Contains(s.keyframe_id)) s.T_world_base = map.keyframe(s.keyframe_id).T_world_base;
+      if (localized) {
+        T_world_odom = D * T_world_odom;
+        last_T_world_base = D * last_T_world_base;
+        result->correction = D * result->correction;
+        result->T_world_base = D * result->T_world_base;
+      }
+      ++num_optimizations;
+      result->graph_optimized = true;
+    }
+    if (optimize_again) {
+      optimize_again = false;
+      OptimizeGraph(result);
+    }
+  }
+
+  // Applies a solve whose frame has come (waiting for it if it is still running).
+  void PollGraphJob(LoopCloserResult* result) {
+    if (job && frame_count >= job->apply_at_frame) ApplyGraphJob(result);
+  }
+
+  // Waits for a solve in flight and drops it (the state it was computed for is being replaced).
+  void DropGraphJob() {
+    if (job) job->result.wait();
+    job.reset();
+    optimize_again = false;
   }
 
   // Applies a verified fix (base pose in world). keyframe_id: the matched map keyframe (-1: none).
   void ApplyFix(const SE2& fix, const SE2& predicted, const SE2& T_odom_base, int keyframe_id, const SE2& T_stored_cur,
                 const FrameFeatures& features, TimestampNs t_ns, bool force_edge, LoopCloserResult* result) {
+    (void)features;
+    (void)t_ns;
     result->correction = fix * predicted.inverse();
     T_world_odom = fix * T_odom_base.inverse();
     travel_since_fix_mm = 0.0;
     result->T_world_base = fix;
+    anchor_keyframe = keyframe_id >= 0 && map.Contains(keyframe_id) ? keyframe_id : -1;
     if (!options.build_map || keyframe_id < 0 || !map.Contains(keyframe_id) || IsRecentChain(keyframe_id)) return;
     if (!force_edge && travel_since_loop_edge_mm < options.loop_edge_spacing_mm) return;
-    // Loop edge: the current frame becomes a keyframe, joined to the matched one by the measured motion.
+    // Loop edge: the matched keyframe joins the chain. Its pose in this segment's odometry frame follows from the
+    // measurement; the edge from the chain's last node carries the odometry since that node and the measurement
+    // (no new keyframe: revisiting mapped floor does not grow the map).
     const SE2 T_stored_cur_base = T_base_cam * T_stored_cur * T_cam_base;
+    const SE2 T_odom_stored = T_odom_base * T_stored_cur_base.inverse();
     // Disagreement of the new edge with the graph as it stands: the odometry chain's prediction vs the fix.
     const double error_mm = TranslationDistance(fix, predicted);
     const double error_rad = YawDistanceRad(fix, predicted);
-    const bool chain_before = !segment_keyframes.empty();
-    const int current_id = InsertKeyframe(features, fix, T_odom_base, t_ns);
-    PoseGraphEdge loop;
-    loop.from_id = current_id;
-    loop.to_id = keyframe_id;
-    loop.T_from_to = T_stored_cur_base.inverse();
-    loop.sigma_translation_mm = options.loop_sigma_mm;
-    loop.sigma_yaw_rad = DegToRad(options.loop_sigma_deg);
-    loop.is_loop = true;
-    edges.push_back(loop);
+    const bool chain_before = !chain.empty();
+    if (chain_before && chain.back().id != keyframe_id) {
+      const ChainNode& last = chain.back();
+      PoseGraphEdge loop = OdometryEdge(last.id, keyframe_id, last.T_odom_base.inverse() * T_odom_stored);
+      // Odometry from the last node to here, then the measured view-to-view motion (independent errors).
+      loop.sigma_translation_mm = std::hypot(loop.sigma_translation_mm, options.loop_sigma_mm);
+      loop.sigma_yaw_rad = std::hypot(loop.sigma_yaw_rad, DegToRad(options.loop_sigma_deg));
+      loop.is_loop = true;
+      AddEdge(loop);
+    }
+    chain.push_back({keyframe_id, T_odom_stored});
     travel_since_loop_edge_mm = 0.0;
     result->loop_closed = true;
     if (chain_before &&
         (error_mm > options.optimize_min_error_mm || error_rad > DegToRad(options.optimize_min_error_deg))) {
+      // The pose stays the direct measurement against the matched view (thesis eq. 33-37), not the compromise of
+      // the graph; the solve moves it with that view (ApplyGraphJob).
       OptimizeGraph(result);
-      // The pose now is the direct measurement against the matched view at its optimized pose (thesis eq. 33-37
-      // against the corrected saved position), not the compromise of the graph.
-      const SE2 now = map.keyframe(keyframe_id).T_world_base * T_stored_cur_base;
-      map.SetPose(current_id, now);
-      result->correction = now * predicted.inverse();
-      T_world_odom = now * T_odom_base.inverse();
-      result->T_world_base = now;
     }
   }
 
@@ -295,9 +408,11 @@ struct LoopCloser::Impl {
     int best_keyframe = -1, best_saved = -1;
     // Candidates in order of promise; the first that passes the strict verification is taken (a view of another
     // place or another floor does not pass it, and each further verification costs a full match).
+    int verifications = 0;
     auto consider_saved = [&](int index) {
-      if (best.ok) return;
+      if (best.ok || verifications >= options.relocalization_max_verifications) return;
       if (saved_segment[index] == segment && saved[index].keyframe_id < 0) return;  // provisional: same frame as us
+      ++verifications;
       const Verification v = Verify(features, saved_features[index], nullptr, 0.0, min_inliers, min_ratio);
       if (v.ok && v.num_inliers > best.num_inliers) {
         best = v;
@@ -307,21 +422,27 @@ struct LoopCloser::Impl {
     };
     std::vector<int> tried_keyframes;
     auto consider_keyframe = [&](int id) {
-      if (best.ok) return;
+      if (best.ok || verifications >= options.relocalization_max_verifications) return;
       if (std::find(tried_keyframes.begin(), tried_keyframes.end(), id) != tried_keyframes.end()) return;
       tried_keyframes.push_back(id);
       const Keyframe& k = map.keyframe(id);
       if (k.segment == segment) return;  // provisional frame
-      const Verification v = Verify(features, ToFrameFeatures(k.points_cam_mm, k.descriptors), nullptr, 0.0,
-                                    min_inliers, min_ratio);
+      ++verifications;
+      const Verification v = Verify(features, StoredView(k), nullptr, 0.0, min_inliers, min_ratio);
       if (v.ok && v.num_inliers > best.num_inliers) {
         best = v;
         best_keyframe = id;
         best_saved = -1;
       }
     };
+    // The target first: through its map keyframe when it has one (thinned features: a quarter of the matching
+    // cost of the full saved view; absolute mode then refines against the full view, guided, next frame).
     const int target_index = FindSaved(target);
-    if (target_index >= 0) consider_saved(target_index);
+    if (target_index >= 0) {
+      const int kf = saved[target_index].keyframe_id;
+      if (options.build_map && kf >= 0 && map.Contains(kf)) consider_keyframe(kf);
+      else consider_saved(target_index);
+    }
     if (!options.build_map) {
       for (int i = 0; i < static_cast<int>(saved.size()) && i < 8; ++i)
         if (i != target_index) consider_saved(i);
@@ -394,8 +515,8 @@ struct LoopCloser::Impl {
       if (tried++ >= 2) break;
       const Keyframe& k = map.keyframe(c.id);
       const SE2 prior = CamPrior(k.T_world_base, predicted);
-      const Verification v = Verify(features, ToFrameFeatures(k.points_cam_mm, k.descriptors), &prior, SearchRadiusMm(),
-                                    options.min_inliers, options.min_inlier_ratio);
+      const Verification v =
+          Verify(features, StoredView(k), &prior, SearchRadiusMm(), options.min_inliers, options.min_inlier_ratio);
       if (!v.ok) continue;
       const SE2 fix = BasePoseFromMatch(k.T_world_base, v.T_stored_cur);
       if (!WithinGate(fix, predicted)) continue;
@@ -409,9 +530,23 @@ struct LoopCloser::Impl {
     return false;
   }
 
+  // A keyframe's compact features as FrameFeatures for matching, in reused scratch storage.
+  const FrameFeatures& StoredView(const Keyframe& k) {
+    FrameFeatures& f = stored_scratch;
+    f.points_cam_mm.resize(k.size());
+    f.keypoints_px.resize(k.size());
+    for (std::size_t i = 0; i < k.size(); ++i) {
+      f.points_cam_mm[i] = k.points_cam_mm[i].cast<double>();
+      f.keypoints_px[i] = cv::KeyPoint(cv::Point2f(k.points_cam_mm[i].x(), k.points_cam_mm[i].y()), 31.0f);
+    }
+    f.descriptors = k.descriptors;
+    return f;
+  }
+
   void StartSegment() {
     segment = next_segment++;
-    segment_keyframes.clear();
+    chain.clear();
+    anchor_keyframe = -1;
     travel_since_loop_edge_mm = std::numeric_limits<double>::infinity();
   }
 
@@ -436,6 +571,7 @@ LoopCloserResult LoopCloser::Process(const FrameFeatures& features, const SE2& T
   if (!T_odom_base.IsFinite()) throw std::invalid_argument("LoopCloser::Process: T_odom_base is not finite");
   LoopCloserResult result;
   ++s.frame_count;
+  s.PollGraphJob(&result);
 
   if (s.odometry_reset_pending) {
     s.odometry_reset_pending = false;
@@ -457,7 +593,9 @@ LoopCloserResult LoopCloser::Process(const FrameFeatures& features, const SE2& T
   }
 
   const SE2 predicted = s.T_world_odom * T_odom_base;
+  const SE2 graph_correction = result.correction;  // a solve applied above moved the world estimate by this
   result.T_world_base = predicted;
+  result.correction = graph_correction;
   result.localized = s.localized;
   bool absolute = false;
   if (!s.localized) {
@@ -475,7 +613,10 @@ LoopCloserResult LoopCloser::Process(const FrameFeatures& features, const SE2& T
 
   s.have_frame = true;
   s.prev_lost = lost;
-  s.last_features = features;
+  // Copy into reused storage (the caller may reuse its buffers for the next frame).
+  s.last_features.points_cam_mm.assign(features.points_cam_mm.begin(), features.points_cam_mm.end());
+  s.last_features.keypoints_px.assign(features.keypoints_px.begin(), features.keypoints_px.end());
+  features.descriptors.copyTo(s.last_features.descriptors);
   s.last_T_odom_base = T_odom_base;
   s.last_T_world_base = result.T_world_base;
   s.last_t_ns = t_ns;
@@ -536,8 +677,24 @@ bool LoopCloser::DeletePosition(const std::string& name) {
 
 void LoopCloser::ResetOdometry() { impl_->odometry_reset_pending = true; }
 
+void LoopCloser::Rezero() {
+  Impl& s = *impl_;
+  LoopCloserResult ignored;
+  if (s.job) s.ApplyGraphJob(&ignored);  // a solve in flight belongs to the old frame: apply it first
+  // New world and new odometry frame: both have the last processed base pose at their origin.
+  const SE2 T_newworld_oldworld = s.have_frame ? s.last_T_world_base.inverse() : SE2();
+  const SE2 T_newodom_oldodom = s.have_frame ? s.last_T_odom_base.inverse() : SE2();
+  for (const Keyframe& k : s.map.keyframes()) s.map.SetPose(k.id, T_newworld_oldworld * k.T_world_base);
+  for (SavedPosition& p : s.saved) p.T_world_base = T_newworld_oldworld * p.T_world_base;
+  for (Impl::ChainNode& node : s.chain) node.T_odom_base = T_newodom_oldodom * node.T_odom_base;
+  s.T_world_odom = T_newworld_oldworld * s.T_world_odom * T_newodom_oldodom.inverse();
+  s.last_T_world_base = SE2();
+  s.last_T_odom_base = SE2();
+}
+
 void LoopCloser::Clear() {
   Impl& s = *impl_;
+  s.DropGraphJob();
   s.map = KeyframeMap(s.options.map, s.T_base_cam);
   s.edges.clear();
   s.saved.clear();
@@ -600,6 +757,7 @@ void LoopCloser::Restore(const PointsFileContents& contents) {
   bool target_found = contents.active_target.empty();
   for (const SavedPosition& p : contents.saved_positions) target_found |= p.name == contents.active_target;
   if (!target_found) throw std::invalid_argument("LoopCloser::Restore: unknown active target");
+  s.DropGraphJob();
   s.map = std::move(map);
   s.edges = contents.edges;
   s.saved = contents.saved_positions;

@@ -131,10 +131,13 @@ struct Tracker::Impl {
           outcome.message = "deleted '" + command.name + "'";
           break;
         case CommandType::kReset:
+          // Re-zero here: the pose reads (0, 0, 0) from the next frame on; saved positions and map move into the
+          // new frame (same floor), so nothing saved is lost and guidance keeps working.
+          // The frame tracker goes on (no motion is lost); the relative estimate restarts at identity.
           accumulator.Reset();
-          frame_tracker.Reset();
-          loop_closer.ResetOdometry();
-          outcome.message = "reset: relative tracking restarted";
+          loop_closer.Rezero();
+          *positions_changed = true;
+          outcome.message = "reset: pose re-zeroed here; saved positions kept";
           break;
         case CommandType::kQuit:
           outcome.message = "quit";

@@ -84,6 +84,9 @@ struct LoopCloserOptions {
   /// Appearance candidates verified geometrically per frame (>= 1), and votes needed to be one (>= 1).
   int relocalization_candidates = 4;
   int relocalization_min_votes = 6;
+  /// Map keyframes verified geometrically per frame while relocalizing (>= 1): bounds the cost of a frame over
+  /// unmapped floor or with a poor view (each verification is a full unguided match); the next frame tries again.
+  int relocalization_max_verifications = 3;
 
   // ---- Keyframe map ----
   /// Build a keyframe map of the floor travelled (off: saved positions only, as in the thesis).
@@ -94,6 +97,10 @@ struct LoopCloserOptions {
   double keyframe_spacing_deg = 20.0;
   /// Features kept per map keyframe (spread over the view; saved positions keep all). >= 10.
   int keyframe_max_features = 200;
+  /// Memory bound of the map (>= 0; 0: none). When the map holds this many keyframes, no more are added: floor
+  /// already mapped keeps relocalizing and closing loops, new floor is tracked relatively only. About 14 kB per
+  /// keyframe (KeyframeMap::MemoryBytes): the default keeps the map under about 180 MB (docs/reliability.md).
+  int max_keyframes = 12000;
   KeyframeMapOptions map;
 
   // ---- Loop closure and pose graph ----
@@ -116,6 +123,11 @@ struct LoopCloserOptions {
   double loop_sigma_mm = 0.05;
   double loop_sigma_deg = 0.01;
   PoseGraphOptions pose_graph;
+  /// The pose-graph solve runs on a worker thread and its result (corrected keyframes and saved positions) is
+  /// applied this many frames after the loop closure (>= 0); that frame waits if the solve is still running, so
+  /// results never depend on timing. The current pose is corrected at once by the loop's own measurement; only
+  /// the past trajectory waits. 0: solve in the frame of the closure, on the calling thread.
+  int graph_apply_delay_frames = 15;
 
   /// True when every field is in range; otherwise writes a one-line reason naming the field.
   bool IsValid(std::string* error) const;
@@ -181,6 +193,12 @@ class LoopCloser {
   /// Call when the relative estimate restarts (e.g. the accumulator was reset): the next frame begins a new
   /// segment whose relation to the world is unknown until relocalized (when the map is empty, world restarts too).
   void ResetOdometry();
+  /// The operator's "reset": re-zeroes the world frame at the last processed base pose, which becomes (0, 0, 0).
+  /// Saved positions, map and pose graph are moved into the new frame, so they stay on the same floor and
+  /// guidance, absolute mode, loop closure and relocalization go on; localization is kept. Precondition: the
+  /// caller restarts its relative estimate at identity at that same frame (PoseAccumulator::Reset between two
+  /// frames, the FrameTracker going on), so no motion is lost. A pose-graph solve in flight is applied first.
+  void Rezero();
   /// Forgets saved positions, map and pose graph; world = odom again.
   void Clear();
 

@@ -173,7 +173,8 @@ optix_error optix_tracker_target(optix_tracker* tracker, const char* name);
 optix_error optix_tracker_untarget(optix_tracker* tracker);
 /** Forgets saved position name. */
 optix_error optix_tracker_delete(optix_tracker* tracker, const char* name);
-/** Restarts relative tracking at the current position (saved positions and target are kept). */
+/** Re-zeroes the pose where the base stands: it reads (0, 0, 0) there; saved positions, map and target are kept,
+ * moved into the new frame (the same places on the floor), so guidance to them goes on. */
 optix_error optix_tracker_reset(optix_tracker* tracker);
 /** Requests quit: the next result has quit_requested set (the caller stops feeding frames). */
 optix_error optix_tracker_submit_quit(optix_tracker* tracker);

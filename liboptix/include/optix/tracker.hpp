@@ -69,7 +69,7 @@ struct TrackerResult {
   /// Frame::index and Frame::t_ns of the processed frame.
   std::int64_t frame_index = -1;
   TimestampNs t_ns = 0;
-  /// Pose of the base in the world frame (origin where tracking started or was last reset).
+  /// Pose of the base in the world frame (origin where tracking started or was last reset: Reset()).
   SE2 T_world_base;
   /// Tracking quality of this frame (FrameTracker). On kLost the pose is held.
   TrackStatus status = TrackStatus::kLost;
@@ -125,10 +125,12 @@ class Tracker {
   void Target(const std::string& name);
   void Untarget();
   void Delete(const std::string& name);
-  /// Restarts relative tracking: the accumulated pose, distance travelled and the frame tracker's keyframe are
-  /// reset and the loop closer starts a new segment. Saved positions, map and target are kept; with an empty map
-  /// the world restarts at the current position, otherwise the loop closer relocalizes the new segment in the
-  /// world of the saved positions (localized false until then).
+  /// Re-zeroes the pose where the base stands (what an operator expects of "reset"): from the next frame on
+  /// T_world_base reads (0, 0, 0) there and the distance travelled restarts at 0. Frame-to-frame tracking goes on,
+  /// so no motion is lost.
+  /// Saved positions, the keyframe map and the target are kept, moved into the new frame (they are the same
+  /// places on the floor), so guidance to them continues; localization is kept (LoopCloser::Rezero). With
+  /// points_path set the file is rewritten in the new frame.
   void Reset();
   /// Any command; quit only sets TrackerResult::quit_requested.
   void Submit(const Command& command);
