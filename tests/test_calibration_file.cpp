@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 namespace {
@@ -412,4 +413,64 @@ TEST_CASE("The committed thesis calibrations load", "[calibration_file][testdata
   CHECK(lambda.floor_distance_mm == Approx(0.137 * std::sqrt(722.473 * 724.568)));
   CHECK(lambda.floor_distance_mm == Approx(99.1).margin(0.05));
   CHECK((lambda.camera_matrix - calib.camera_matrix).norm() == 0.0);
+}
+
+TEST_CASE("A matrix header that disagrees with its data is refused before OpenCV allocates it",
+          "[calibration_file][errors][fuzz]") {
+  // Fuzz finding: 'rows: <byte 0xD7>' made cv::read(FileNode, Mat) allocate INT_MAX rows (out of memory under
+  // ASan). The committed corpus file is that input.
+  const std::string fuzz_input =
+      std::string(OPTIX_TESTDATA_DIR) + "/../tests/fuzz/corpus/calibration/matrix_rows_not_a_number.yaml";
+  CHECK_THROWS_WITH(optix::LoadCalibrationFile(fuzz_input),
+                    Catch::StartsWith(fuzz_input + ": key 'distortion_coefficients': ") &&
+                        Catch::Contains("'rows' and 'cols' must be integers"));
+  TempDir dir;
+  const std::string path = dir.File("bad.yaml");
+  struct Case {
+    const char* new_header;
+    const char* problem;
+  };
+  const Case cases[] = {
+      {"   rows: \xD7\n   cols: 1\n   dt: d", "must be integers"},
+      {"   rows: 2147483647\n   cols: 1\n   dt: d", "out of range"},
+      {"   rows: 100000\n   cols: 100000\n   dt: d", "out of range"},
+      {"   rows: -5\n   cols: -1\n   dt: d", "out of range"},
+      {"   rows: 5.5\n   cols: 1\n   dt: d", "must be integers"},
+      {"   rows: 500\n   cols: 1\n   dt: d", "rows * cols = 500"},
+      {"   rows: 5\n   cols: 1\n   dt: \"3d\"", "one channel"},
+      {"   rows: 5\n   cols: 1\n   dt: q", "one channel"},
+      {"   rows: 5\n   cols: 1\n   dt: [d]", "'dt'"},
+  };
+  for (const Case& c : cases) {
+    const std::string error =
+        LoadError(dir, ReplaceLine(kOpenCvSampleYaml, "   rows: 5\n   cols: 1\n   dt: d", c.new_header));
+    INFO(c.new_header);
+    CHECK_THAT(error, Catch::StartsWith(path + ": key 'distortion_coefficients': ") && Catch::Contains(c.problem));
+  }
+  // The same checks guard every matrix key.
+  CHECK_THAT(LoadError(dir, ReplaceLine(kOpenCvSampleYaml, "   rows: 3\n   cols: 3", "   rows: x\n   cols: 3")),
+             Catch::Contains("key 'camera_matrix'") && Catch::Contains("must be integers"));
+}
+
+TEST_CASE("format_version: written on save, absent means 1, a newer version is refused naming the file",
+          "[calibration_file][errors][version]") {
+  TempDir dir;
+  const std::string saved = dir.File("calib.yaml");
+  optix::SaveCalibrationFile(saved, ThesisCalibration());
+  std::ifstream in(saved);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK_THAT(text, Catch::Contains("format_version: " + std::to_string(optix::kCalibrationFormatVersion) + "\n"));
+  CheckSameCalibration(optix::LoadCalibrationFile(saved), ThesisCalibration());
+  // Without the key (files written before it existed, OpenCV's sample): version 1.
+  CHECK(LoadError(dir, kOpenCvSampleYaml).empty());
+  const std::string path = dir.File("bad.yaml");
+  const std::string header = "%YAML:1.0\n---\n";
+  const std::string body = std::string(kOpenCvSampleYaml).substr(header.size());
+  CHECK(LoadError(dir, header + "format_version: 1\n" + body).empty());
+  CHECK(LoadError(dir, header + "format_version: 2\n" + body) ==
+        path + ": written by a newer OPTIX (calibration format_version 2 > supported 1)");
+  CHECK_THAT(LoadError(dir, header + "format_version: 0\n" + body),
+             Catch::StartsWith(path + ": key 'format_version': must be >= 1"));
+  CHECK_THAT(LoadError(dir, header + "format_version: one\n" + body),
+             Catch::StartsWith(path + ": key 'format_version': expected an integer"));
 }

@@ -1,5 +1,6 @@
 // Offline sources: video files and image sequences (capture.hpp).
 #include "optix/capture.hpp"
+#include "optix/image_file.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
@@ -196,11 +197,9 @@ FrameStatus ImageSequenceSource::Next(Frame* frame, std::string* error) {
     return FrameStatus::kEndOfStream;
   }
   const std::string& path = files_[next_];
-  const cv::Mat image = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (image.empty()) {
-    if (error) *error = path + ": cannot read image";
-    return FrameStatus::kError;
-  }
+  // ReadImageFile, not cv::imread: a truncated PNG gives one message, without libpng's own stderr line.
+  const cv::Mat image = ReadImageFile(path, cv::IMREAD_UNCHANGED, error);
+  if (image.empty()) return FrameStatus::kError;
   std::string reason;
   if (!ConvertToGrey8(image, &frame->grey, &reason, options_.max_value_16bit)) {
     if (error) *error = path + ": " + reason;

@@ -102,6 +102,7 @@ class StorageReader {
       KeyError(path_, key,
                "matrix has no 'dt' (this looks like a ROS camera_info file: import it as ROS camera_info)");
     }
+    CheckMatrixHeader(node, key);
     cv::Mat mat;
     try {
       node >> mat;
@@ -124,6 +125,28 @@ class StorageReader {
     }
     return values;
   }
+
+  // OpenCV's cv::read(FileNode, Mat) allocates rows x cols before it compares that with the data (and takes a
+  // non-numeric 'rows' as INT_MAX), so a corrupt header would allocate gigabytes: check it against the data first.
+  void CheckMatrixHeader(const cv::FileNode& node, const std::string& key) const {
+    const cv::FileNode rows = node["rows"], cols = node["cols"], dt = node["dt"], data = node["data"];
+    if (!rows.isInt() || !cols.isInt()) KeyError(path_, key, "matrix 'rows' and 'cols' must be integers");
+    const int r = static_cast<int>(rows), c = static_cast<int>(cols);
+    if (r < 0 || c < 0 || r > kMaxMatrixSide || c > kMaxMatrixSide) {
+      KeyError(path_, key, "matrix size " + std::to_string(r) + "x" + std::to_string(c) + " out of range (0.." +
+                               std::to_string(kMaxMatrixSide) + ")");
+    }
+    if (!dt.isString()) KeyError(path_, key, "matrix 'dt' must be a type such as d or f");
+    const std::string type = static_cast<std::string>(dt);
+    if (type.size() != 1 || std::string("ucwsifd").find(type[0]) == std::string::npos) {
+      KeyError(path_, key, "matrix must have one channel of type u, c, w, s, i, f or d (dt: '" + type + "')");
+    }
+    if (!data.isSeq() || data.size() != static_cast<std::size_t>(r) * static_cast<std::size_t>(c)) {
+      KeyError(path_, key, "matrix 'data' must hold rows * cols = " + std::to_string(r * c) + " numbers");
+    }
+  }
+
+  static constexpr int kMaxMatrixSide = 1000;
 
   std::vector<double> ReadVector(const std::string& key, std::size_t expected_size) const {
     int rows = 0, cols = 0;
@@ -282,6 +305,15 @@ void ApplyFloorMounting(const FloorMounting& mounting, const std::string& source
 
 CameraCalibration LoadCalibrationFile(const std::string& path) {
   const StorageReader reader(path);
+  if (reader.Has("format_version")) {  // absent: version 1 (files written before the key existed)
+    const int version = reader.ReadInt("format_version");
+    if (version > kCalibrationFormatVersion) {
+      throw CalibrationError(path + ": written by a newer OPTIX (calibration format_version " +
+                             std::to_string(version) + " > supported " +
+                             std::to_string(kCalibrationFormatVersion) + ")");
+    }
+    if (version < 1) KeyError(path, "format_version", "must be >= 1");
+  }
   CameraCalibration calibration;
   calibration.image_width = reader.ReadInt("image_width");
   if (calibration.image_width <= 0) KeyError(path, "image_width", "must be > 0");
@@ -327,6 +359,7 @@ void SaveCalibrationFile(const std::string& path, const CameraCalibration& calib
   try {
     cv::FileStorage fs(format, cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
     if (format == ".yaml") fs.writeComment("OPTIX camera calibration (docs/conventions.md); mm and degrees.");
+    fs << "format_version" << kCalibrationFormatVersion;
     fs << "image_width" << calibration.image_width;
     fs << "image_height" << calibration.image_height;
     cv::Mat k(3, 3, CV_64F);

@@ -8,6 +8,9 @@
 // 4 calibration refused (target not found, too few views, result not trustworthy), 5 output not written.
 #include "optix/calibration_file.hpp"
 #include "optix/calibrator.hpp"
+#include "optix/image_file.hpp"
+
+#include "../cli_checks.hpp"
 
 #include <CLI/CLI.hpp>
 #include <opencv2/core/persistence.hpp>
@@ -60,8 +63,9 @@ bool ParseBoard(const std::string& text, int* cols, int* rows) {
 std::vector<optix::CalibrationImage> LoadImages(const std::vector<std::string>& paths) {
   std::vector<optix::CalibrationImage> images;
   for (const std::string& path : paths) {
-    cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
-    if (image.empty()) throw BadInput(path + ": cannot read image (missing, unreadable or not an image format)");
+    std::string why;  // ReadImageFile: one message, never libpng's own stderr line
+    cv::Mat image = optix::ReadImageFile(path, cv::IMREAD_GRAYSCALE, &why);
+    if (image.empty()) throw BadInput(why);
     images.push_back({path, image});
   }
   return images;
@@ -342,6 +346,8 @@ int main(int argc, char** argv) {
       "4 calibration refused (target not found, too few views, untrustworthy result), 5 output not written."};
   app.set_version_flag("--version", std::string("optix-calibrate ") + OPTIX_CALIBRATE_VERSION);
   app.require_subcommand(1);
+  optix::tools::OneLineErrors(app, "optix-calibrate");
+  using optix::tools::FiniteIn;
 
   std::string board, out, ros, calib;
   double square_mm = 0.0, floor_distance_mm = 0.0, target_mm = 0.0, thickness_mm = 0.0;
@@ -350,7 +356,8 @@ int main(int argc, char** argv) {
 
   CLI::App* intrinsics = app.add_subcommand("intrinsics", "K and lens distortion from checkerboard images (Zhang 2000)");
   intrinsics->add_option("--board", board, "Inner corners COLSxROWS (a board of 10x7 squares is 9x6)")->required();
-  intrinsics->add_option("--square-mm", square_mm, "Side of one checkerboard square, mm")->required();
+  intrinsics->add_option("--square-mm", square_mm, "Side of one checkerboard square, mm")->required()
+      ->check(FiniteIn(0.0, 1000.0));
   intrinsics->add_option("--out", out, "Calibration file to write (OpenCV YAML); its floor keys are kept if it exists")
       ->required();
   intrinsics->add_option("--ros", ros, "Also write the intrinsics as ROS camera_info YAML to this file");
@@ -358,15 +365,17 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({4, 5, 8}));
   intrinsics->add_option("--min-views", min_views, "Fewest usable views after outlier rejection (>= 3)");
   intrinsics->add_option("--floor-distance-mm", floor_distance_mm,
-                         "Floor distance to write until 'scale' or 'floor' measures it, mm");
+                         "Floor distance to write until 'scale' or 'floor' measures it, mm")
+      ->check(FiniteIn(0.0, 100000.0));
   intrinsics->add_option("IMAGES", images, "Checkerboard images, one camera, one resolution")->required()
       ->check(CLI::ExistingFile);
 
   CLI::App* scale = app.add_subcommand("scale", "Floor distance and tilt from the crash-dummy-symbol scale target");
   scale->add_option("--calib", calib, "Calibration file with the intrinsics (updated unless --out)")->required()
       ->check(CLI::ExistingFile);
-  scale->add_option("--target-mm", target_mm, "Distance between adjacent symbol centres (calipers), mm")->required();
-  scale->add_option("--thickness-mm", thickness_mm, "Thickness of the target sheet, mm");
+  scale->add_option("--target-mm", target_mm, "Distance between adjacent symbol centres (calipers), mm")->required()
+      ->check(FiniteIn(0.0, 10000.0));
+  scale->add_option("--thickness-mm", thickness_mm, "Thickness of the target sheet, mm")->check(FiniteIn(0.0, 1000.0));
   scale->add_option("--out", out, "Write the result here instead of updating --calib");
   scale->add_option("--ros", ros, "Also write ROS camera_info YAML to this file");
   scale->add_option("IMAGES", images, "Images of the target lying on the floor (3 or more, moved between shots)")
@@ -376,8 +385,8 @@ int main(int argc, char** argv) {
   floor->add_option("--calib", calib, "Calibration file with the intrinsics (updated unless --out)")->required()
       ->check(CLI::ExistingFile);
   floor->add_option("--board", board, "Inner corners COLSxROWS")->required();
-  floor->add_option("--square-mm", square_mm, "Side of one square, mm")->required();
-  floor->add_option("--thickness-mm", thickness_mm, "Thickness of the board, mm");
+  floor->add_option("--square-mm", square_mm, "Side of one square, mm")->required()->check(FiniteIn(0.0, 1000.0));
+  floor->add_option("--thickness-mm", thickness_mm, "Thickness of the board, mm")->check(FiniteIn(0.0, 1000.0));
   floor->add_option("--out", out, "Write the result here instead of updating --calib");
   floor->add_option("--ros", ros, "Also write ROS camera_info YAML to this file");
   floor->add_option("IMAGE", images, "Image(s) of the board on the floor")->required()->check(CLI::ExistingFile);

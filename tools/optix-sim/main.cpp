@@ -4,6 +4,8 @@
 #include "optix/sim/random.hpp"
 #include "optix/sim/sequence_writer.hpp"
 
+#include "../cli_checks.hpp"
+
 #include <CLI/CLI.hpp>
 
 #include <chrono>
@@ -73,6 +75,7 @@ int main(int argc, char** argv) {
       "manifest. Example:\n  optix-sim --out seq --texture terrazzo --trajectory side-to-side --speed 40 --fps 8"};
   app.footer(kFooter);
   app.set_version_flag("--version", std::string("optix-sim ") + OPTIX_SIM_VERSION);
+  optix::tools::OneLineErrors(app, "optix-sim");
 
   std::string out_dir, calib_path, size_text, texture_name = "terrazzo", trajectory_name = "straight", preset;
   std::uint64_t seed = 1;
@@ -98,7 +101,8 @@ int main(int argc, char** argv) {
   tex->add_option("--texture", texture_name, "speckle | terrazzo | epoxy | photo | uniform")->capture_default_str();
   tex->add_option("--photo", o.texture.photo_path, "Grey or colour image for --texture photo, tiled on the floor");
   tex->add_option("--photo-mm-per-px", o.texture.photo_mm_per_px, "Scale of the photo on the floor, mm per pixel")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(optix::tools::FiniteIn(1e-3, 100.0));
   tex->add_option("--texel-mm", o.texture.texel_mm, "Procedural texel pitch, mm")->capture_default_str();
   tex->add_option("--contrast", o.texture.contrast, "Texture contrast factor around its mean")->capture_default_str();
 
@@ -108,7 +112,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   traj->add_option("--speed", o.trajectory.speed_mm_s, "Cruise speed of the base, mm/s")->capture_default_str();
   traj->add_option("--yaw-rate", o.trajectory.yaw_rate_deg_s, "Cruise yaw rate, deg/s")->capture_default_str();
-  traj->add_option("--accel", o.trajectory.acceleration_mm_s2, "Acceleration, mm/s^2")->capture_default_str();
+  traj->add_option("--accel", o.trajectory.acceleration_mm_s2, "Acceleration, mm/s^2")->capture_default_str()
+      ->check(optix::tools::FiniteIn(0.0, 1e5));
   traj->add_option("--length", o.trajectory.length_mm, "Travel (straight, side-to-side, in-and-out, oblique, random), mm")
       ->capture_default_str();
   traj->add_option("--rotation", o.trajectory.rotation_deg, "Rotation amplitude / oblique yaw change, deg")
@@ -117,10 +122,13 @@ int main(int argc, char** argv) {
       ->expected(2);
   traj->add_option("--repetitions", o.trajectory.repetitions, "Returns to the saved points / rotation cycles")
       ->capture_default_str();
-  traj->add_option("--dwell", o.trajectory.dwell_s, "Rest at each stop, s")->capture_default_str();
+  traj->add_option("--dwell", o.trajectory.dwell_s, "Rest at each stop, s")->capture_default_str()
+      ->check(optix::tools::FiniteIn(0.0, 3600.0));
   traj->add_option("--stop-every", o.trajectory.stop_every_mm, "Straight: stop every this many mm (0: no stops)")
-      ->capture_default_str();
-  traj->add_option("--region", o.trajectory.region_mm, "Four points: side of their square, mm")->capture_default_str();
+      ->capture_default_str()
+      ->check(optix::tools::FiniteIn(0.0, 1e6));
+  traj->add_option("--region", o.trajectory.region_mm, "Four points: side of their square, mm")->capture_default_str()
+      ->check(optix::tools::FiniteIn(0.0, 1e5));
   traj->add_flag("--no-events", no_events, "Do not emit save/target/untarget events");
   traj->add_option("--fps", o.fps, "Frame rate (thesis ~8)")->capture_default_str();
   traj->add_option("--exposure-ms", exposure_ms, "Exposure (motion blur), ms; 0 = none")->capture_default_str();
@@ -140,8 +148,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   ren->add_option("--white-level", o.render.white_level_dn, "Grey value of reflectance 1 at the centre")
       ->capture_default_str();
-  ren->add_option("--full-well", o.render.full_well_electrons, "Electrons at 255 DN (shot noise)")->capture_default_str();
-  ren->add_option("--read-noise", o.render.read_noise_electrons, "Read noise, electrons RMS")->capture_default_str();
+  ren->add_option("--full-well", o.render.full_well_electrons, "Electrons at 255 DN (shot noise)")->capture_default_str()
+      ->check(optix::tools::FiniteIn(0.0, 1e7));
+  ren->add_option("--read-noise", o.render.read_noise_electrons, "Read noise, electrons RMS")->capture_default_str()
+      ->check(optix::tools::FiniteIn(0.0, 1e4));
   ren->add_flag("--no-noise", no_noise, "Noise-free sensor");
   ren->add_option("--threads", o.render.threads, "Rendering threads (output does not depend on it)")
       ->capture_default_str();
@@ -156,7 +166,8 @@ int main(int argc, char** argv) {
   dis->add_option("--bump-radius", d.floor.bump_radius_mm, "Bump radius (sigma), mm")->capture_default_str();
   dis->add_option("--tilt", d.tilt.static_tilt_deg, "Static mount tilt, deg (written to calib.yaml)");
   dis->add_option("--tilt-azimuth", d.tilt.static_azimuth_deg, "Direction of the tilt in the image, deg from +u")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(optix::tools::FiniteIn(-360.0, 360.0));
   dis->add_option("--wobble", d.tilt.wobble_amplitude_deg, "Dynamic tilt wobble amplitude, deg (not in calib.yaml)");
   dis->add_option("--wobble-length", d.tilt.wobble_length_mm, "Wobble wavelength over the floor, mm")
       ->capture_default_str();
@@ -179,7 +190,8 @@ int main(int argc, char** argv) {
   dis->add_option("--duplicate", d.frames.duplicate_probability, "Probability a frame is delivered twice");
   dis->add_flag("--perturb-calib", perturb, "Also write calib_perturbed.yaml (a calibration error)");
   dis->add_option("--perturb-distance", o.calibration_error.floor_distance_mm, "Its floor distance error, mm")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(optix::tools::FiniteIn(-1000.0, 1000.0));
   dis->add_option("--perturb-focal", o.calibration_error.focal_fraction, "Its relative focal length error")
       ->capture_default_str();
   dis->add_option("--perturb-tilt", o.calibration_error.tilt_deg, "Its extra tilt, deg")->capture_default_str();

@@ -11,6 +11,9 @@
 //   T_base_cam             optional map { x_mm, y_mm, yaw_deg }: camera floor frame in the base frame
 //   isocentre_in_base_mm   optional [x, y]: imaging centre on the floor in the base frame (mm)
 //
+//   format_version         integer written by SaveCalibrationFile (kCalibrationFormatVersion); a file without it
+//                          is version 1, a newer version is refused
+//
 // ROS camera_info YAML (camera_calibration_parsers format) can be imported and exported. It holds only the
 // intrinsics, so the floor keys come from a side file (LoadFloorMountingFile) or from flags.
 //
@@ -32,6 +35,10 @@ class CalibrationError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// Version of the native calibration format that SaveCalibrationFile writes and the newest LoadCalibrationFile
+/// reads (key format_version; absent means 1).
+constexpr int kCalibrationFormatVersion = 1;
 
 /// Loads an OpenCV FileStorage YAML (or XML/JSON) calibration file. The result satisfies IsValid().
 CameraCalibration LoadCalibrationFile(const std::string& path);
