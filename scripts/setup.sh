@@ -8,6 +8,7 @@
 #   OPTIX_BUILD_TYPE  CMake build type (default: Release)
 #   OPTIX_NO_APT=1    never call apt-get; fail with the list of missing packages instead
 #   OPTIX_JOBS        parallel build jobs (default: nproc)
+#   OPTIX_CMAKE_ARGS  bash array of extra configure arguments (set by the sourcing script, e.g. test.sh --sanitize)
 
 OPTIX_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 OPTIX_BUILD_DIR="${OPTIX_BUILD_DIR:-$OPTIX_ROOT/build}"
@@ -65,7 +66,7 @@ optix_build() {
   optix_log "configuring $OPTIX_BUILD_DIR ($OPTIX_BUILD_TYPE, warnings as errors)"
   mkdir -p "$OPTIX_BUILD_DIR"
   cmake -S "$OPTIX_ROOT" -B "$OPTIX_BUILD_DIR" -DCMAKE_BUILD_TYPE="$OPTIX_BUILD_TYPE" -DOPTIX_WERROR=ON \
-    >"$OPTIX_BUILD_DIR/configure.log" 2>&1 || {
+    "${OPTIX_CMAKE_ARGS[@]+"${OPTIX_CMAKE_ARGS[@]}"}" >"$OPTIX_BUILD_DIR/configure.log" 2>&1 || {
     cat "$OPTIX_BUILD_DIR/configure.log" >&2
     optix_log "configure failed"
     return 1

@@ -40,7 +40,7 @@ optix_add_test(test_rectifier SOURCES test_rectifier.cpp LIBS optix)
 # Installs this build into a temporary prefix and builds examples/ against it (CMake package and pkg-config).
 add_test(NAME install_test
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${CMAKE_COMMAND})
-set_tests_properties(install_test PROPERTIES TIMEOUT 900 LABELS install)
+set_tests_properties(install_test PROPERTIES TIMEOUT 900 LABELS "install;nosan")
 optix_add_test(test_guidance SOURCES test_guidance.cpp LIBS optix_core)
 optix_add_test(test_pose_graph SOURCES test_pose_graph.cpp LIBS optix)
 optix_add_test(test_points_file SOURCES test_points_file.cpp LIBS optix)
@@ -85,12 +85,12 @@ optix_add_test(test_reliability_slow_consumer
                SOURCES test_reliability_slow_consumer.cpp ${PROJECT_SOURCE_DIR}/tools/optix-track/output_writer.cpp
                LIBS optix)
 target_include_directories(test_reliability_slow_consumer PRIVATE ${PROJECT_SOURCE_DIR}/tools/optix-track)
-if(TARGET optix-track AND TARGET optix-sim)
+if(TARGET optix-track AND TARGET optix-sim AND TARGET optix-eval AND TARGET optix-calibrate)
   find_program(OPTIX_FFMPEG ffmpeg)
   if(OPTIX_FFMPEG)
     add_test(NAME test_reliability_tools
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_reliability_tools.sh $<TARGET_FILE:optix-track>
-                     $<TARGET_FILE:optix-sim>)
+                     $<TARGET_FILE:optix-sim> $<TARGET_FILE:optix-eval> $<TARGET_FILE:optix-calibrate>)
     set_tests_properties(test_reliability_tools PROPERTIES TIMEOUT 900 LABELS reliability)
   endif()
 endif()
