@@ -34,6 +34,7 @@ add_library(optix STATIC
   src/frame_tracker.cpp
   src/detail/photometric_aligner.cpp
   src/detail/planar_motion.cpp
+  src/detail/floor_scale_estimator.cpp
   src/calibration_file.cpp
   src/image_file.cpp
   src/calibrator_common.cpp

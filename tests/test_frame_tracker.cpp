@@ -108,6 +108,57 @@ TEST_CASE("Optix mode follows a fast sequence with the motion prior", "[frame_tr
   CHECK(std::abs(error.yaw_deg()) < 0.05);
 }
 
+TEST_CASE("Optix mode over an uneven floor: the distance chain follows the floor, referenced to its mean",
+          "[frame_tracker][sequence][floor]") {
+  // A floor-height wave of +-0.8 mm and 300 mm wavelength (zero mean: the calibration is the mean distance), the
+  // start point 0.6 mm above the mean, 600 mm straight at 30 mm a frame. Anchoring the chain to the calibration at
+  // the start would scale the whole path by 0.6 / 169.4 (2.1 mm); referenced to the floor's mean the error stays
+  // well below that, and the measured height ratios follow the true ones.
+  const CameraCalibration calib = TestCamera(0.7);
+  const auto texture = Texture(sim::TextureKind::kTerrazzo, 7);
+  const double phase = std::asin(0.6 / 0.8);
+  auto height_mm = [&](double y_mm) { return 0.8 * std::sin(2.0 * kPi * y_mm / 300.0 + phase); };
+  FrameTrackerOptions anchored_options;
+  anchored_options.floor_mean_window_mm = 0.0;
+  FrameTracker tracker(calib, FrameTrackerOptions{}), anchored(calib, anchored_options);
+  const SE2 T_world_cam0(0.0, 0.0, 0.2);
+  SE2 T_est = T_world_cam0, T_anchored = T_world_cam0;
+  double d_est0 = 0.0, worst_ratio_error = 0.0;
+  int lost = 0;
+  constexpr int kFrames = 21;
+  for (int k = 0; k < kFrames; ++k) {
+    const double y_mm = 30.0 * k;
+    const SE2 T_world_cam = T_world_cam0 * SE2(0.0, y_mm, 0.0);
+    CameraCalibration truth = calib;
+    truth.floor_distance_mm = calib.floor_distance_mm - height_mm(y_mm);
+    const cv::Mat frame = sim::RenderFrame(*texture, truth, T_world_cam, T_world_cam, CleanRender(), 300 + k);
+    const TimestampNs t_ns = static_cast<TimestampNs>(k * 1e8);
+    const TrackResult r = tracker.Track(frame, t_ns);
+    const TrackResult ra = anchored.Track(frame, t_ns);
+    lost += (r.status == TrackStatus::kLost) + (ra.status == TrackStatus::kLost);
+    if (k == 0) {
+      d_est0 = r.floor_distance_mm;
+      continue;
+    }
+    T_est = T_est * r.T_prev_cur;
+    T_anchored = T_anchored * ra.T_prev_cur;
+    // The chain: the anchored tracker's distance ratios against the first frame follow the true ones.
+    const double true_ratio = truth.floor_distance_mm / (calib.floor_distance_mm - height_mm(0.0));
+    worst_ratio_error = std::max(worst_ratio_error, std::abs(ra.floor_distance_mm / d_est0 - true_ratio));
+  }
+  const SE2 T_world_last = T_world_cam0 * SE2(0.0, 30.0 * (kFrames - 1), 0.0);
+  const double error_mm = (T_world_last.inverse() * T_est).translation_mm().norm();
+  const double anchored_error_mm = (T_world_last.inverse() * T_anchored).translation_mm().norm();
+  INFO("referenced " << error_mm << " mm, anchored " << anchored_error_mm << " mm, worst ratio error "
+                     << worst_ratio_error);
+  CHECK(lost == 0);
+  // Chain error over ~8 keyframes (measured 6e-4); a chain blind to the height changes would be off by 9e-3.
+  CHECK(worst_ratio_error < 1e-3);
+  CHECK(anchored_error_mm > 1.5);  // the start-height offset the estimator removes
+  CHECK(error_mm < 0.5 * anchored_error_mm);
+  CHECK(error_mm < 0.9);  // 0.15 % of 600 mm
+}
+
 TEST_CASE("Blank frames are lost, the pose is held, tracking re-acquires", "[frame_tracker][status]") {
   const CameraCalibration calib = TestCamera();
   FrameTracker tracker(calib, FrameTrackerOptions{});

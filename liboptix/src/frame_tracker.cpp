@@ -1,6 +1,7 @@
 // FrameTracker: optix keyframe tracker and the thesis baseline (frame_tracker.hpp).
 #include "optix/frame_tracker.hpp"
 
+#include "detail/floor_scale_estimator.hpp"
 #include "detail/photometric_aligner.hpp"
 #include "detail/planar_motion.hpp"
 #include "optix/rectifier.hpp"
@@ -63,6 +64,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (!(keyframe_min_overlap > 0.0 && keyframe_min_overlap < 1.0)) return fail("keyframe_min_overlap must be in (0, 1)");
   if (keyframe_min_inliers < 0) return fail("keyframe_min_inliers must be >= 0");
   if (!(floor_estimate_leak >= 0.0 && floor_estimate_leak <= 1.0)) return fail("floor_estimate_leak must be in [0, 1]");
+  if (!(std::isfinite(floor_mean_window_mm) && floor_mean_window_mm >= 0.0))
+    return fail("floor_mean_window_mm must be >= 0");
   if (!finite_positive(max_floor_distance_change_mm)) return fail("max_floor_distance_change_mm must be > 0");
   if (!finite_positive(max_tilt_change_deg)) return fail("max_tilt_change_deg must be > 0");
   if (min_inliers < 3) return fail("min_inliers must be >= 3");
@@ -99,6 +102,7 @@ struct FrameTracker::Impl {
   cv::Ptr<cv::ORB> thesis_orb;
 
   // Tracking state.
+  detail::FloorScaleEstimator floor_scale{detail::FloorScaleEstimatorOptions{}};  // set in the constructor
   bool has_keyframe = false;
   FrameFeatures key_features;
   double key_floor_distance_mm = 0.0;
@@ -180,6 +184,11 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
     s.principal_px = Eigen::Vector2d(calibration.camera_matrix(0, 2), calibration.camera_matrix(1, 2));
     s.thesis_orb = cv::ORB::create(options.thesis_max_features);
   }
+  detail::FloorScaleEstimatorOptions floor_scale_options;
+  floor_scale_options.calibrated_distance_mm = calibration.floor_distance_mm;
+  floor_scale_options.mean_window_mm = options.floor_mean_window_mm;
+  floor_scale_options.max_change_mm = options.max_floor_distance_change_mm;
+  s.floor_scale = detail::FloorScaleEstimator(floor_scale_options);
   s.ResetState();
 }
 
@@ -389,7 +398,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     if (result.num_features < 2 * options.min_inliers)
       return lose("too few features (" + std::to_string(result.num_features) + " < " +
                   std::to_string(2 * options.min_inliers) + ")");
-    MakeKeyframe(rectified, calibration.floor_distance_mm, Eigen::Vector2d::Zero());
+    MakeKeyframe(rectified, floor_scale.Start(), Eigen::Vector2d::Zero());
     prev_t_ns = t_ns;
     lost_frames = 0;
     result.status = TrackStatus::kOk;
@@ -436,7 +445,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     const bool trackable = result.num_features >= 2 * options.min_inliers;
     if (trackable && lost_frames >= 2) {
       // Re-acquire: the keyframe is out of reach; restart from this frame, holding the pose.
-      MakeKeyframe(rectified, prev_floor_distance_mm, prev_tilt_rad);
+      MakeKeyframe(rectified, floor_scale.AddKeyframe(prev_floor_distance_mm, 0.0), prev_tilt_rad);
       prev_t_ns = t_ns;
       lost_frames = 0;
       last_step.reset();
@@ -530,9 +539,9 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   const double overlap = Overlap(T_key_cur);
   const bool few_inliers = result.num_inliers < options.keyframe_min_inliers;
   if (overlap < options.keyframe_min_overlap || few_inliers) {
+    // Floor distance: the chain re-referenced to the calibration as the mean (floor_scale_estimator.hpp).
     const double leak = options.floor_estimate_leak;
-    MakeKeyframe(rectified,
-                 calibration.floor_distance_mm + (1.0 - leak) * (cur_floor_distance_mm - calibration.floor_distance_mm),
+    MakeKeyframe(rectified, floor_scale.AddKeyframe(cur_floor_distance_mm, T_key_cur.translation_mm().norm()),
                  (1.0 - leak) * cur_tilt_rad);
     result.keyframe_changed = true;
   } else {

@@ -102,9 +102,14 @@ struct FrameTrackerOptions {
   /// accumulate (each keyframe measurement telescopes), while the tilt estimate's noise (~1e-4 rad per pair at
   /// this field of view) would add d * 1e-4 per frame.
   bool estimate_tilt = false;
-  /// Each keyframe's online floor distance / tilt is pulled toward the calibration by this fraction (0..1), so
-  /// the chain of keyframe-to-keyframe ratios cannot random-walk away.
+  /// Each keyframe's online tilt is pulled toward the calibration by this fraction (0..1), so the chain of
+  /// keyframe-to-keyframe tilts cannot random-walk away.
   double floor_estimate_leak = 0.05;
+  /// The keyframe chain measures the floor distance relative to the first keyframe; its absolute level is set so
+  /// that its mean over the last floor_mean_window_mm of travelled path equals the calibrated distance (the
+  /// calibration is the distance above the floor's mean height), mm. 0: anchored at the first keyframe.
+  /// See liboptix/src/detail/floor_scale_estimator.hpp.
+  double floor_mean_window_mm = 3000.0;
   /// Largest accepted deviation of the online floor distance from the calibration, mm.
   double max_floor_distance_change_mm = 10.0;
   /// Largest accepted deviation of the online tilt from the calibration, deg.
