@@ -29,3 +29,8 @@ optix_set_warnings(bench_soak)
 add_executable(bench_loop_closer bench_loop_closer.cpp)
 target_link_libraries(bench_loop_closer PRIVATE optix optix_sim)
 optix_set_warnings(bench_loop_closer)
+
+# Speed benchmark (bench_speed.cpp): both tracker modes, both sizes, single thread and pipelined (README "Speed").
+add_executable(bench_speed bench_speed.cpp)
+target_link_libraries(bench_speed PRIVATE optix optix_sim Threads::Threads)
+optix_set_warnings(bench_speed)

@@ -46,6 +46,8 @@ optix_add_test(test_pose_graph SOURCES test_pose_graph.cpp LIBS optix)
 optix_add_test(test_points_file SOURCES test_points_file.cpp LIBS optix)
 optix_add_test(test_keyframe_map SOURCES test_keyframe_map.cpp LIBS optix)
 optix_add_test(test_frame_tracker SOURCES test_frame_tracker.cpp LIBS optix optix_sim)
+# Steady-state tracking allocates nothing (counting allocator; issue 8).
+optix_add_test(test_hot_path_alloc SOURCES test_hot_path_alloc.cpp LIBS optix optix_sim)
 optix_add_test(test_floor_scale_estimator SOURCES test_floor_scale_estimator.cpp LIBS optix)
 target_include_directories(test_floor_scale_estimator PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_events SOURCES test_events.cpp LIBS optix)

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <mutex>
 #include <random>
 #include <stdexcept>
 
@@ -39,7 +40,15 @@ bool FeatureExtractorOptions::IsValid(std::string* error) const {
   return true;
 }
 
-FeatureExtractor::FeatureExtractor(const FeatureExtractorOptions& options) : options_(options) {
+struct FeatureExtractor::UsableCache {
+  std::mutex mutex;
+  cv::Mat mask;    // the mask it was computed for (a copy)
+  cv::Size size;   // image size it was computed for
+  cv::Mat usable;  // CV_8UC1 of the image size
+};
+
+FeatureExtractor::FeatureExtractor(const FeatureExtractorOptions& options)
+    : options_(options), usable_cache_(std::make_shared<UsableCache>()) {
   std::string error;
   if (!options_.IsValid(&error)) throw std::invalid_argument("invalid feature extractor options: " + error);
 }
@@ -76,17 +85,31 @@ void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameF
   const int radius = options_.patch_size_px / 2 + 1;
   // Keypoints whose descriptor patch (rotated, so a disc of the patch's half diagonal) stays in valid pixels.
   const int guard = static_cast<int>(std::ceil(radius * std::sqrt(2.0))) + 1;
-  cv::Mat usable(image.size(), CV_8UC1, cv::Scalar(0));
-  if (image.cols > 2 * guard && image.rows > 2 * guard) {
-    cv::Mat inner = usable(cv::Rect(guard, guard, image.cols - 2 * guard, image.rows - 2 * guard));
-    if (mask.empty()) {
-      inner.setTo(255);
-    } else {
-      cv::Mat eroded;
-      cv::erode(mask, eroded, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * guard + 1, 2 * guard + 1)),
-                cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-      eroded(cv::Rect(guard, guard, image.cols - 2 * guard, image.rows - 2 * guard)).copyTo(inner);
+  cv::Mat usable;
+  {
+    UsableCache& cache = *usable_cache_;
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    const bool same_mask = cache.size == image.size() && cache.mask.size() == mask.size() &&
+                           (mask.empty() || cv::countNonZero(cache.mask != mask) == 0);
+    if (!same_mask || cache.usable.empty()) {
+      cv::Mat fresh(image.size(), CV_8UC1, cv::Scalar(0));
+      if (image.cols > 2 * guard && image.rows > 2 * guard) {
+        cv::Mat inner = fresh(cv::Rect(guard, guard, image.cols - 2 * guard, image.rows - 2 * guard));
+        if (mask.empty()) {
+          inner.setTo(255);
+        } else {
+          cv::Mat eroded;
+          cv::erode(mask, eroded,
+                    cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * guard + 1, 2 * guard + 1)),
+                    cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+          eroded(cv::Rect(guard, guard, image.cols - 2 * guard, image.rows - 2 * guard)).copyTo(inner);
+        }
+      }
+      cache.mask = mask.clone();
+      cache.size = image.size();
+      cache.usable = fresh;
     }
+    usable = cache.usable;  // shared, read-only below; a new mask replaces (not overwrites) it
   }
 
   const int cells = options_.grid_cols * options_.grid_rows;
@@ -168,7 +191,19 @@ void FeatureExtractor::ExtractFloor(const Rectifier& rectifier, const cv::Mat& r
 
 namespace {
 
-inline int Hamming256(const unsigned char* a, const unsigned char* b) {
+// Hamming distance of 256-bit descriptors. Without the POPCNT instruction enabled, __builtin_popcountll compiles
+// to a library call (__popcountdi2) on x86, which dominated matching. The candidate scan is therefore compiled
+// twice on x86 with GCC / Clang: once for the baseline ISA and once with target("popcnt"), chosen once at run time
+// from CPUID; the always-inline distance is expanded inside each, so the clone uses the instruction. Other
+// architectures (and compilers) build the portable scan only.
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#define OPTIX_POPCNT_DISPATCH 1
+#define OPTIX_ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define OPTIX_ALWAYS_INLINE inline
+#endif
+
+OPTIX_ALWAYS_INLINE int Hamming256(const unsigned char* a, const unsigned char* b) {
   int bits = 0;
   for (int k = 0; k < 32; k += 8) {
     std::uint64_t wa, wb;
@@ -177,6 +212,49 @@ inline int Hamming256(const unsigned char* a, const unsigned char* b) {
     bits += __builtin_popcountll(wa ^ wb);
   }
   return bits;
+}
+
+struct BestTwo {
+  int best = -1;
+  int best_d = 1 << 20;
+  int second_d = 1 << 20;
+};
+
+// Best two of the train rows indices[0..count) (all rows 0..count when indices is null) for one query descriptor.
+OPTIX_ALWAYS_INLINE void ScanBody(const unsigned char* query, const cv::Mat& train, const int* indices, int count,
+                                  BestTwo* out) {
+  for (int k = 0; k < count; ++k) {
+    const int t = indices ? indices[k] : k;
+    const int d = Hamming256(query, train.ptr<unsigned char>(t));
+    if (d < out->best_d) {
+      out->second_d = out->best_d;
+      out->best_d = d;
+      out->best = t;
+    } else if (d < out->second_d) {
+      out->second_d = d;
+    }
+  }
+}
+
+void ScanPortable(const unsigned char* query, const cv::Mat& train, const int* indices, int count, BestTwo* out) {
+  ScanBody(query, train, indices, count, out);
+}
+
+#ifdef OPTIX_POPCNT_DISPATCH
+__attribute__((target("popcnt"))) void ScanPopcnt(const unsigned char* query, const cv::Mat& train,
+                                                  const int* indices, int count, BestTwo* out) {
+  ScanBody(query, train, indices, count, out);
+}
+#endif
+
+using ScanFunction = void (*)(const unsigned char*, const cv::Mat&, const int*, int, BestTwo*);
+
+ScanFunction PickScan() {
+#ifdef OPTIX_POPCNT_DISPATCH
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("popcnt")) return ScanPopcnt;
+#endif
+  return ScanPortable;
 }
 
 }  // namespace
@@ -195,20 +273,19 @@ std::vector<FeatureMatch> MatchFeatures(const FrameFeatures& query, const FrameF
     throw std::invalid_argument("MatchFeatures: guided matching needs points_cam_mm for every feature");
 
   // Best two train candidates for each query.
+  static const ScanFunction scan = PickScan();
   std::vector<int> best(nq, -1), best_d(nq, 1 << 20), second_d(nq, 1 << 20);
-  auto consider = [&](int q, int t) {
-    const int d = Hamming256(query.descriptors.ptr<unsigned char>(q), train.descriptors.ptr<unsigned char>(t));
-    if (d < best_d[q]) {
-      second_d[q] = best_d[q];
-      best_d[q] = d;
-      best[q] = t;
-    } else if (d < second_d[q]) {
-      second_d[q] = d;
-    }
+  auto store = [&](int q, const BestTwo& b) {
+    best[q] = b.best;
+    best_d[q] = b.best_d;
+    second_d[q] = b.second_d;
   };
   if (!guided) {
-    for (int q = 0; q < nq; ++q)
-      for (int t = 0; t < nt; ++t) consider(q, t);
+    for (int q = 0; q < nq; ++q) {
+      BestTwo b;
+      scan(query.descriptors.ptr<unsigned char>(q), train.descriptors, nullptr, nt, &b);
+      store(q, b);
+    }
   } else {
     // Uniform grid over the train points, cell size = search radius.
     const double cell = options.search_radius_mm;
@@ -227,18 +304,25 @@ std::vector<FeatureMatch> MatchFeatures(const FrameFeatures& query, const FrameF
       grid[static_cast<std::size_t>(cy) * cols + cx].push_back(t);
     }
     const double r2 = options.search_radius_mm * options.search_radius_mm;
+    std::vector<int> candidates;
+    candidates.reserve(static_cast<std::size_t>(nt));
     for (int q = 0; q < nq; ++q) {
       const Eigen::Vector2d predicted = T_train_query_prior * query.points_cam_mm[q];
       const int cx = static_cast<int>(std::floor((predicted.x() - min_x) / cell));
       const int cy = static_cast<int>(std::floor((predicted.y() - min_y) / cell));
+      candidates.clear();
       for (int gy = cy - 1; gy <= cy + 1; ++gy) {
         if (gy < 0 || gy >= rows) continue;
         for (int gx = cx - 1; gx <= cx + 1; ++gx) {
           if (gx < 0 || gx >= cols) continue;
           for (int t : grid[static_cast<std::size_t>(gy) * cols + gx])
-            if ((train.points_cam_mm[t] - predicted).squaredNorm() <= r2) consider(q, t);
+            if ((train.points_cam_mm[t] - predicted).squaredNorm() <= r2) candidates.push_back(t);
         }
       }
+      BestTwo b;
+      scan(query.descriptors.ptr<unsigned char>(q), train.descriptors, candidates.data(),
+           static_cast<int>(candidates.size()), &b);
+      store(q, b);
     }
   }
 

@@ -13,7 +13,10 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <array>
+#include <chrono>
 #include <cmath>
+#include <cstring>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
@@ -25,6 +28,15 @@ const char* TrackStatusName(TrackStatus status) {
     case TrackStatus::kOk: return "ok";
     case TrackStatus::kDegraded: return "degraded";
     case TrackStatus::kLost: return "lost";
+  }
+  return "unknown";
+}
+
+const char* TrackPathName(TrackPath path) {
+  switch (path) {
+    case TrackPath::kNone: return "none";
+    case TrackPath::kDirect: return "direct";
+    case TrackPath::kFeatures: return "features";
   }
   return "unknown";
 }
@@ -74,13 +86,31 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (!(min_ok_textured_fraction >= 0.0 && min_ok_textured_fraction <= 1.0))
     return fail("min_ok_textured_fraction must be in [0, 1]");
   if (!finite_positive(max_step_mm)) return fail("max_step_mm must be > 0");
+  if (!(direct_min_inlier_fraction >= 0.0 && direct_min_inlier_fraction <= 1.0))
+    return fail("direct_min_inlier_fraction must be in [0, 1]");
+  if (feature_check_interval < 0) return fail("feature_check_interval must be >= 0");
+  if (direct_pixels < 100 || direct_pixels > 1000000) return fail("direct_pixels must be in 100..1000000");
   return true;
 }
 
 namespace {
 
+// Coarsest pyramid level of the direct alignment (level 2: a quarter of the rectified resolution).
+constexpr int kDirectCoarsestLevel = 2;
+
 // Constant-velocity extrapolation of the last frame step to a new frame interval.
 SE2 ScaleMotion(const SE2& step, double factor) { return SE2::Exp(factor * step.Log()); }
+
+// Wall-clock stage timer (TrackTiming).
+class Stopwatch {
+ public:
+  double ms() const {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_).count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+};
 
 }  // namespace
 
@@ -116,6 +146,12 @@ struct FrameTracker::Impl {
   int lost_frames = 0;
   FrameFeatures cur_features;
 
+  // Per-frame path: buffers reused frame to frame (no allocation in the steady state, tests/test_hot_path_alloc).
+  cv::Mat track_buffer;                         // Track(): the rectified frame
+  int frames_since_features = 0;                // direct frames since the last feature frame
+  double keyframe_ms = 0.0;                     // MakeKeyframe time of the current call (TrackTiming)
+  std::array<cv::Mat, 3> moved_descriptors;     // direct frames: keyframe descriptors in view (ring, see below)
+
   Impl(const CameraCalibration& calib, const FrameTrackerOptions& opts)
       : calibration(calib), options(opts), camera(calib), extractor(opts.features),
         aligner(AlignerOptions(opts)) {}
@@ -127,6 +163,7 @@ struct FrameTracker::Impl {
     a.block_px = o.photometric_block_px;
     a.pixels_per_block = o.photometric_pixels_per_block;
     a.normalization_radius_px = o.photometric_normalization_radius_px;
+    a.pyramid_pixels = o.direct_pixels;
     return a;
   }
 
@@ -143,6 +180,7 @@ struct FrameTracker::Impl {
     prev_t_ns.reset();
     lost_frames = 0;
     cur_features.clear();
+    frames_since_features = 0;
   }
 
   TrackResult TrackOptix(const cv::Mat& rectified, TimestampNs t_ns);
@@ -150,6 +188,8 @@ struct FrameTracker::Impl {
   void MakeKeyframe(const cv::Mat& rectified, double floor_distance_mm, const Eigen::Vector2d& tilt_rad);
   double Overlap(const SE2& T_key_cur) const;
   double InlierCoverage(const std::vector<FeatureMatch>& matches, const std::vector<int>& inliers) const;
+  Eigen::Vector3d FloorNormalCam(const Eigen::Vector2d& tilt_rad) const;
+  void MoveKeyFeaturesToCurrent(const SE2& T_key_cur);
 };
 
 FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrackerOptions& options) {
@@ -197,6 +237,7 @@ FrameTracker::FrameTracker(FrameTracker&&) noexcept = default;
 FrameTracker& FrameTracker::operator=(FrameTracker&&) noexcept = default;
 
 void FrameTracker::Rectify(const cv::Mat& raw_grey, cv::Mat* rectified) const {
+  // cv::remap into *rectified: reallocated only when its size or type differs (a reused buffer stays put).
   if (rectified == nullptr) throw std::invalid_argument("FrameTracker::Rectify: output is null");
   const Impl& s = *impl_;
   if (s.rectifier) {
@@ -215,16 +256,24 @@ TrackResult FrameTracker::TrackRectified(const cv::Mat& rectified, TimestampNs t
   if (rectified.type() != CV_8UC1 || rectified.size() != mask.size())
     throw std::invalid_argument("FrameTracker::TrackRectified: image must be 8-bit grey of the rectified size " +
                                 std::to_string(mask.cols) + "x" + std::to_string(mask.rows));
+  const Stopwatch total;
+  s.keyframe_ms = 0.0;
   TrackResult result = s.options.mode == TrackerMode::kOptix ? s.TrackOptix(rectified, t_ns)
                                                              : s.TrackThesis(rectified, t_ns);
   result.t_ns = t_ns;
+  result.timing.keyframe_ms = s.keyframe_ms;
+  result.timing.total_ms = total.ms();
   return result;
 }
 
 TrackResult FrameTracker::Track(const cv::Mat& raw_grey, TimestampNs t_ns) {
-  cv::Mat rectified;
-  Rectify(raw_grey, &rectified);
-  return TrackRectified(rectified, t_ns);
+  const Stopwatch rectify;
+  Rectify(raw_grey, &impl_->track_buffer);
+  const double rectify_ms = rectify.ms();
+  TrackResult result = TrackRectified(impl_->track_buffer, t_ns);
+  result.timing.rectify_ms = rectify_ms;
+  result.timing.total_ms += rectify_ms;
+  return result;
 }
 
 void FrameTracker::Reset() { impl_->ResetState(); }
@@ -253,7 +302,9 @@ TrackResult FrameTracker::Impl::TrackThesis(const cv::Mat& rectified, TimestampN
   result.floor_distance_mm = calibration.floor_distance_mm;
   result.floor_normal_cam = calibration.floor_normal_cam;
   FrameFeatures features;
+  const Stopwatch detect;
   thesis_orb->detectAndCompute(rectified, cv::noArray(), features.keypoints_px, features.descriptors);
+  result.timing.detect_ms = detect.ms();
   features.points_cam_mm.reserve(features.keypoints_px.size());
   for (const cv::KeyPoint& kp : features.keypoints_px)
     features.points_cam_mm.emplace_back(lambda_mm_per_px * (kp.pt.x - principal_px.x()),
@@ -273,6 +324,7 @@ TrackResult FrameTracker::Impl::TrackThesis(const cv::Mat& rectified, TimestampN
   }
   // Step 7-8: brute-force Hamming, two nearest neighbours, ratio 0.8.
   std::vector<cv::Point2f> prev_pts, cur_pts;
+  const Stopwatch match;
   if (!features.empty() && !key_features.empty()) {
     cv::BFMatcher matcher(cv::NORM_HAMMING);
     std::vector<std::vector<cv::DMatch>> knn;
@@ -286,9 +338,12 @@ TrackResult FrameTracker::Impl::TrackThesis(const cv::Mat& rectified, TimestampN
     }
   }
   result.num_matches = static_cast<int>(cur_pts.size());
+  result.timing.match_ms = match.ms();
   cv::Mat M;
   std::vector<unsigned char> inlier_mask;
+  const Stopwatch fit;
   if (cur_pts.size() >= 3) M = cv::estimateAffinePartial2D(cur_pts, prev_pts, inlier_mask);
+  result.timing.fit_ms = fit.ms();
   if (M.empty()) {
     // The thesis had no loss handling: the pose is simply not updated and the next frame is compared with this one.
     result.reason = "no rigid transform (" + std::to_string(cur_pts.size()) + " matches)";
@@ -312,6 +367,7 @@ TrackResult FrameTracker::Impl::TrackThesis(const cv::Mat& rectified, TimestampN
   }
   result.residual_mm = result.num_inliers > 0 ? lambda_mm_per_px * std::sqrt(sum2 / result.num_inliers) : 0.0;
   result.status = TrackStatus::kOk;
+  result.timing.path = TrackPath::kFeatures;
   result.keyframe_changed = true;  // frame to frame: every frame is the next reference
   key_features = std::move(features);
   (void)t_ns;
@@ -323,12 +379,62 @@ TrackResult FrameTracker::Impl::TrackThesis(const cv::Mat& rectified, TimestampN
 
 void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_distance_mm,
                                       const Eigen::Vector2d& tilt_rad) {
+  const Stopwatch watch;
   key_features = cur_features;
   aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
+  keyframe_ms += watch.ms();
   key_floor_distance_mm = floor_distance_mm;
   key_tilt_rad = tilt_rad;
   T_key_prev = SE2();
   has_keyframe = true;
+}
+
+Eigen::Vector3d FrameTracker::Impl::FloorNormalCam(const Eigen::Vector2d& tilt_rad) const {
+  // Online normal: the calibrated one turned by the estimated tilt of the virtual camera.
+  const Eigen::Matrix3d& R = camera.R_optical_floor();
+  const Eigen::Matrix3d G = detail::TiltHomography(tilt_rad);
+  // Virtual camera axes in the optical frame: x = floor X, y = -floor Y, z = -floor Z (down).
+  Eigen::Matrix3d R_optical_virtual;
+  R_optical_virtual << R.col(0), -R.col(1), -R.col(2);
+  return (R_optical_virtual * G.transpose() * Eigen::Vector3d(0, 0, 1)).normalized();
+}
+
+void FrameTracker::Impl::MoveKeyFeaturesToCurrent(const SE2& T_key_cur) {
+  // The keyframe's features that lie in the current view, in the current cam frame. Descriptor rows are copied
+  // into one of a ring of buffers: a consumer may keep a shallow copy of the previous frame's features (cv::Mat
+  // shares data), so a buffer is only reused once nobody else references it, else a fresh one is allocated.
+  cur_features.points_cam_mm.clear();
+  cur_features.keypoints_px.clear();
+  cur_features.descriptors.release();
+  const int n = static_cast<int>(key_features.size());
+  cv::Mat* storage = nullptr;
+  for (cv::Mat& candidate : moved_descriptors) {
+    if (candidate.empty() || (candidate.u != nullptr && candidate.u->refcount == 1)) {
+      storage = &candidate;
+      break;
+    }
+  }
+  if (storage == nullptr) {
+    moved_descriptors[0] = cv::Mat();
+    storage = &moved_descriptors[0];
+  }
+  if (storage->rows < n || storage->cols != 32 || storage->type() != CV_8U) storage->create(std::max(n, 1), 32, CV_8U);
+  const SE2 T_cur_key = T_key_cur.inverse();
+  const cv::Mat& mask = rectifier->valid_mask();
+  int rows = 0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector2d p = T_cur_key * key_features.points_cam_mm[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d q = rectifier->FloorToRectified(p);
+    const int qu = static_cast<int>(std::lround(q.x())), qv = static_cast<int>(std::lround(q.y()));
+    if (qu < 0 || qv < 0 || qu >= mask.cols || qv >= mask.rows || mask.at<unsigned char>(qv, qu) == 0) continue;
+    cv::KeyPoint kp = key_features.keypoints_px[static_cast<std::size_t>(i)];
+    kp.pt = cv::Point2f(static_cast<float>(q.x()), static_cast<float>(q.y()));
+    cur_features.points_cam_mm.push_back(p);
+    cur_features.keypoints_px.push_back(kp);
+    std::memcpy(storage->ptr(rows), key_features.descriptors.ptr(i), 32);
+    ++rows;
+  }
+  if (rows > 0) cur_features.descriptors = storage->rowRange(0, rows);
 }
 
 double FrameTracker::Impl::Overlap(const SE2& T_key_cur) const {
@@ -379,12 +485,98 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   TrackResult result;
   result.floor_distance_mm = prev_floor_distance_mm;
   result.floor_normal_cam = calibration.floor_normal_cam;
-  extractor.ExtractFloor(*rectifier, rectified, &cur_features);
-  result.num_features = static_cast<int>(cur_features.size());
   const double mm_per_px = rectifier->mm_per_px();
   const double dt_s = prev_t_ns ? 1e-9 * static_cast<double>(t_ns - *prev_t_ns) : 0.0;
+  // Photometric initial guess in the keyframe (normalized homography key -> cur) for a floor motion guess.
+  auto homography_guess = [&](const SE2& T_key_cur_guess, detail::PlanarMotion* init) {
+    *init = detail::FloorToPlanarMotion(T_key_cur_guess, key_floor_distance_mm);
+    init->sigma = prev_floor_distance_mm / key_floor_distance_mm;
+    init->tilt_cur_rad = prev_tilt_rad;
+    const Eigen::Matrix3d H_key_cur_init = detail::TiltHomography(key_tilt_rad) * detail::SimilarityHomography(*init) *
+                                           detail::TiltHomography(init->tilt_cur_rad).transpose();
+    return Eigen::Matrix3d(H_key_cur_init.inverse());
+  };
+  // Largest image displacement between two floor motions of the keyframe view, px (translation + yaw at the
+  // view's corner).
+  auto difference_px = [&](const SE2& a, const SE2& b) {
+    return (a.translation_mm() - b.translation_mm()).norm() / mm_per_px +
+           std::abs(WrapAngleRad(a.yaw_rad() - b.yaw_rad())) * focal_px * half_extent.norm();
+  };
+
+  // 0. Direct path: photometric alignment of the frame against the keyframe alone, coarse to fine from the
+  //    constant-velocity prediction. Accepted when it passes its checks and the keyframe still covers the view;
+  //    otherwise (and for every keyframe switch) the frame goes on to the feature path, guided by its result.
+  std::optional<SE2> direct_guess;
+  std::optional<Eigen::Matrix3d> direct_H_cur_key;
+  bool frame_prepared = false;  // the aligner holds this frame's pyramid
+  const bool have_prior = options.use_motion_prior && last_step && dt_s > 0.0 && last_step_dt_s > 0.0;
+  if (options.direct_tracking && options.photometric_refinement && has_keyframe && have_prior &&
+      aligner.has_template()) {
+    const Stopwatch watch;
+    const SE2 predicted = T_key_prev * ScaleMotion(*last_step, dt_s / last_step_dt_s);
+    detail::PlanarMotion init;
+    const Eigen::Matrix3d H_init = homography_guess(predicted, &init);
+    aligner.PrepareFrame(rectified, photometric_mask);
+    frame_prepared = true;
+    const detail::PhotometricAligner::Result aligned = aligner.Align(H_init, kDirectCoarsestLevel, 1);
+    bool accepted = false;
+    SE2 T_direct;
+    detail::PlanarMotion motion;
+    if (aligned.success) {
+      motion = detail::FitPlanarMotion(aligned.H_cur_key.inverse(), key_tilt_rad, init, half_extent, focal_px,
+                                       options.estimate_floor_distance, options.estimate_tilt);
+      T_direct = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
+      const double d_mm = motion.sigma * key_floor_distance_mm;
+      const bool plausible = std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
+                             motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
+      const bool near_prior = difference_px(T_direct, predicted) * mm_per_px <= options.guided_search_radius_mm;
+      const bool step_ok = (T_key_prev.inverse() * T_direct).translation_mm().norm() <= options.max_step_mm;
+      accepted = plausible && near_prior && step_ok &&
+                 aligned.inlier_fraction >= options.direct_min_inlier_fraction &&
+                 aligned.num_pixels >= aligned.num_template_pixels / 4;
+    }
+    result.timing.photometric_ms += watch.ms();
+    if (accepted) {
+      direct_guess = T_direct;
+      direct_H_cur_key = aligned.H_cur_key;
+      const bool check_due = options.feature_check_interval > 0 &&
+                             frames_since_features + 1 >= options.feature_check_interval;
+      if (!check_due && Overlap(T_direct) >= options.keyframe_min_overlap) {
+        // Measured by the direct alignment alone: status from the photometric checks (passed: ok).
+        result.timing.path = TrackPath::kDirect;
+        result.status = TrackStatus::kOk;
+        result.num_inliers = aligned.num_inliers;
+        result.photometric_rms = aligned.rms;
+        result.T_prev_cur = T_key_prev.inverse() * T_direct;
+        result.T_key_cur = T_direct;
+        result.floor_distance_mm = motion.sigma * key_floor_distance_mm;
+        result.floor_normal_cam = FloorNormalCam(motion.tilt_cur_rad);
+        MoveKeyFeaturesToCurrent(T_direct);
+        last_step = result.T_prev_cur;
+        last_step_dt_s = dt_s;
+        prev_t_ns = t_ns;
+        prev_floor_distance_mm = result.floor_distance_mm;
+        prev_tilt_rad = motion.tilt_cur_rad;
+        lost_frames = 0;
+        T_key_prev = T_direct;
+        ++frames_since_features;
+        return result;
+      }
+    }
+  }
+
+  // Feature path.
+  frames_since_features = 0;
+  result.timing.path = TrackPath::kFeatures;
+  {
+    const Stopwatch watch;
+    extractor.ExtractFloor(*rectifier, rectified, &cur_features);
+    result.timing.detect_ms = watch.ms();
+  }
+  result.num_features = static_cast<int>(cur_features.size());
 
   auto lose = [&](const std::string& reason) {
+    result.timing.path = TrackPath::kNone;
     result.status = TrackStatus::kLost;
     result.reason = reason;
     result.T_prev_cur = SE2();
@@ -422,7 +614,10 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   RigidFitResult fit;
   auto run_fit = [&](const SE2& prior, double radius_mm) {
     match_options.search_radius_mm = radius_mm;
+    const Stopwatch match_watch;
     matches = MatchFeatures(cur_features, key_features, match_options, prior);
+    result.timing.match_ms += match_watch.ms();
+    const Stopwatch fit_watch;
     std::vector<Eigen::Vector2d> a, b;
     a.reserve(matches.size());
     b.reserve(matches.size());
@@ -431,10 +626,12 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
       b.push_back(cur_features.points_cam_mm[m.query]);
     }
     fit = FitRigid2DRobust(a, b, fit_options);
+    result.timing.fit_ms += fit_watch.ms();
   };
   bool guided = false;
-  if (options.use_motion_prior && last_step && dt_s > 0.0 && last_step_dt_s > 0.0) {
-    const SE2 predicted = T_key_prev * ScaleMotion(*last_step, dt_s / last_step_dt_s);
+  if (have_prior) {
+    // The direct alignment's result where it ran (a better guess than the constant-velocity prediction).
+    const SE2 predicted = direct_guess ? *direct_guess : T_key_prev * ScaleMotion(*last_step, dt_s / last_step_dt_s);
     run_fit(predicted, options.guided_search_radius_mm);
     guided = true;
   }
@@ -468,14 +665,17 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   double cur_floor_distance_mm = key_floor_distance_mm;
   Eigen::Vector2d cur_tilt_rad = key_tilt_rad;
   if (options.photometric_refinement && aligner.has_template()) {
-    detail::PlanarMotion init = detail::FloorToPlanarMotion(T_key_cur, key_floor_distance_mm);
-    init.sigma = prev_floor_distance_mm / key_floor_distance_mm;
-    init.tilt_cur_rad = prev_tilt_rad;
-    const Eigen::Matrix3d H_key_cur_init = detail::TiltHomography(key_tilt_rad) *
-                                           detail::SimilarityHomography(init) *
-                                           detail::TiltHomography(init.tilt_cur_rad).transpose();
-    const detail::PhotometricAligner::Result aligned =
-        aligner.Align(rectified, photometric_mask, H_key_cur_init.inverse());
+    const Stopwatch watch;
+    detail::PlanarMotion init;
+    Eigen::Matrix3d H_init = homography_guess(T_key_cur, &init);
+    // Dense refinement on level 0, started from the direct result where it agrees with the feature fit (closer
+    // to the optimum: fewer iterations), else from the feature fit. Either way the result is checked against
+    // the feature fit below (photometric_max_correction_px).
+    if (direct_guess && difference_px(*direct_guess, T_key_cur) <= options.photometric_max_correction_px)
+      H_init = *direct_H_cur_key;
+    if (!frame_prepared) aligner.PrepareFrame(rectified, photometric_mask);
+    const detail::PhotometricAligner::Result aligned = aligner.Align(H_init, 0, 0);
+    result.timing.photometric_ms += watch.ms();
     result.photometric_rms = aligned.rms;
     if (aligned.success) {
       const Eigen::Matrix3d H_key_cur = aligned.H_cur_key.inverse();
@@ -483,9 +683,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
           detail::FitPlanarMotion(H_key_cur, key_tilt_rad, init, half_extent, focal_px,
                                   options.estimate_floor_distance, options.estimate_tilt);
       const SE2 T_photo = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
-      const double correction_px = (T_photo.translation_mm() - T_key_cur.translation_mm()).norm() / mm_per_px +
-                                   std::abs(WrapAngleRad(T_photo.yaw_rad() - T_key_cur.yaw_rad())) * focal_px *
-                                       half_extent.norm();
+      const double correction_px = difference_px(T_photo, T_key_cur);
       const double d_mm = motion.sigma * key_floor_distance_mm;
       const bool plausible = std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
                              motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
@@ -521,15 +719,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   result.T_prev_cur = T_key_prev.inverse() * T_key_cur;
   result.T_key_cur = T_key_cur;
   result.floor_distance_mm = cur_floor_distance_mm;
-  {
-    // Online normal: the calibrated one turned by the estimated tilt of the virtual camera.
-    const Eigen::Matrix3d& R = camera.R_optical_floor();
-    const Eigen::Matrix3d G = detail::TiltHomography(cur_tilt_rad);
-    // Virtual camera axes in the optical frame: x = floor X, y = -floor Y, z = -floor Z (down).
-    Eigen::Matrix3d R_optical_virtual;
-    R_optical_virtual << R.col(0), -R.col(1), -R.col(2);
-    result.floor_normal_cam = (R_optical_virtual * G.transpose() * Eigen::Vector3d(0, 0, 1)).normalized();
-  }
+  result.floor_normal_cam = FloorNormalCam(cur_tilt_rad);
   last_step = result.T_prev_cur;
   last_step_dt_s = dt_s;
   prev_t_ns = t_ns;

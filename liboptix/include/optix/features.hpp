@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -75,6 +76,11 @@ class FeatureExtractor {
 
  private:
   FeatureExtractorOptions options_;
+  // The usable-keypoint mask (mask eroded by the descriptor patch: a large elliptic erosion, the costliest step)
+  // of the last mask seen, reused while the same mask comes again (content compared). Guarded: Extract stays
+  // thread-safe.
+  struct UsableCache;
+  std::shared_ptr<UsableCache> usable_cache_;
 };
 
 /// Sets points_cam_mm from keypoints_px through the rectifier (exact, linear).

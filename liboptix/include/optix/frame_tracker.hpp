@@ -4,7 +4,9 @@
 //   kOptix  (default) rectified straight-down floor image (Rectifier), grid-bucketed single-level ORB in the lens
 //           valid mask, tracking against a keyframe, constant-velocity prior for guided matching, two-point
 //           RANSAC + least squares in floor mm, sub-pixel photometric SE(2) refinement against the keyframe,
-//           online floor distance / tilt estimation, and a per-frame status.
+//           online floor distance / tilt estimation, and a per-frame status. Per frame (direct_tracking) only
+//           the photometric alignment against the keyframe runs, coarse to fine from the motion prior; features and
+//           the dense refinement run for keyframe switches, recovery, failed checks and a periodic check.
 //   kThesis the thesis baseline, faithfully: plain undistortion maps with the same K (floor tilt ignored), ORB with
 //           about 1000 features on the default pyramid, brute-force Hamming 2-NN, ratio 0.8,
 //           estimateAffinePartial2D (scale ignored), frame to frame, eq. 22-23, translation scaled by
@@ -87,6 +89,24 @@ struct FrameTrackerOptions {
   /// Radius of the local-mean normalization that removes camera-fixed illumination (vignetting), px; 0 = off.
   int photometric_normalization_radius_px = 12;
 
+  // ---- Direct per-frame tracking (optix mode) ----
+  /// Track a frame by direct photometric alignment against the keyframe alone (coarse to fine on a small pyramid,
+  /// started from the constant-velocity prior), without features. Features (detection, guided matching, RANSAC)
+  /// and the dense refinement run only where they are needed: the first frames of a keyframe (no prior yet), a
+  /// keyframe switch (so every keyframe-to-keyframe step, the only estimate that accumulates, is measured and
+  /// cross-checked by both), a failed direct check, and every feature_check_interval frames. false: every frame
+  /// runs features + dense refinement (the session-1 pipeline).
+  bool direct_tracking = true;
+  /// A direct frame is accepted when the share of its used template pixels within the Huber threshold is at least
+  /// this (0..1), enough template pixels land in the valid view, and its motion differs from the prior by at most
+  /// guided_search_radius_mm (at the view's corners); otherwise the frame runs features.
+  double direct_min_inlier_fraction = 0.6;
+  /// Features run at least every this many frames even while direct tracking passes its checks (a periodic
+  /// consistency check of the direct estimate against the feature fit). 0: only where needed.
+  int feature_check_interval = 30;
+  /// Template pixels of the direct alignment on pyramid level 1 (half resolution; level 2 keeps a quarter).
+  int direct_pixels = 8000;
+
   // ---- Keyframes (optix mode) ----
   /// Switch keyframe when the overlap of the current view with the keyframe drops below this fraction (0..1).
   double keyframe_min_overlap = 0.65;
@@ -131,6 +151,27 @@ struct FrameTrackerOptions {
   bool IsValid(std::string* error) const;
 };
 
+/// Which computation measured a frame's motion (TrackTiming::path).
+enum class TrackPath {
+  kNone,      ///< nothing measured (first frame, lost frame)
+  kDirect,    ///< optix: direct photometric alignment against the keyframe only (no features this frame)
+  kFeatures,  ///< optix: features + RANSAC + dense photometric refinement; thesis: ORB + BF + affine fit
+};
+/// "none", "direct", "features".
+const char* TrackPathName(TrackPath path);
+
+/// Where a frame's time went, wall-clock milliseconds (steady_clock). Stages that did not run are 0.
+struct TrackTiming {
+  TrackPath path = TrackPath::kNone;
+  double rectify_ms = 0.0;      ///< remap (filled by Track; TrackRectified cannot know it and leaves 0)
+  double detect_ms = 0.0;       ///< feature detection + description
+  double match_ms = 0.0;        ///< descriptor matching
+  double fit_ms = 0.0;          ///< robust rigid fit (RANSAC + least squares)
+  double photometric_ms = 0.0;  ///< pyramid, direct alignment, dense refinement, planar-motion fit
+  double keyframe_ms = 0.0;     ///< new keyframe: photometric template (optix mode)
+  double total_ms = 0.0;        ///< the whole call (Track: rectification included)
+};
+
 struct TrackResult {
   TrackStatus status = TrackStatus::kLost;
   /// Why the status is not ok (empty when ok), e.g. "too few features (3 < 12)".
@@ -140,10 +181,14 @@ struct TrackResult {
   SE2 T_prev_cur;
   /// Cam-frame pose of this frame relative to the current keyframe (optix mode; thesis: = T_prev_cur).
   SE2 T_key_cur;
+  /// Features detected in this frame (0 on direct frames, timing.path == kDirect).
   int num_features = 0;
+  /// Descriptor matches against the keyframe (0 on direct frames).
   int num_matches = 0;
+  /// Feature path: RANSAC inliers. Direct frames: photometric inlier pixels (template pixels within the Huber
+  /// threshold on the finest direct level), so the count is on a different scale (thousands).
   int num_inliers = 0;
-  /// RMS transfer error of the inliers, mm.
+  /// RMS transfer error of the inliers, mm (direct frames: 0, see photometric_rms).
   double residual_mm = 0.0;
   /// Photometric RMS intensity residual of the refinement, grey levels (negative when not run).
   double photometric_rms = -1.0;
@@ -154,6 +199,8 @@ struct TrackResult {
   Eigen::Vector3d floor_normal_cam = Eigen::Vector3d(0.0, 0.0, 1.0);
   /// Timestamp of the frame.
   TimestampNs t_ns = 0;
+  /// Per-stage timing and the path that ran.
+  TrackTiming timing;
 };
 
 class FrameTracker {
@@ -174,13 +221,16 @@ class FrameTracker {
   /// Tracks one frame produced by Rectify. Frames must come in time order.
   TrackResult TrackRectified(const cv::Mat& rectified, TimestampNs t_ns);
 
-  /// Rectify + TrackRectified.
+  /// Rectify + TrackRectified (into an internal buffer, reused frame to frame; fills timing.rectify_ms).
   TrackResult Track(const cv::Mat& raw_grey, TimestampNs t_ns);
 
   /// Forgets the keyframe, the motion prior and the online floor estimates; the next frame starts afresh.
   void Reset();
 
-  /// Features of the last tracked frame (points_cam_mm in that frame's cam frame).
+  /// Features of the last tracked frame (points_cam_mm in that frame's cam frame). On a direct frame
+  /// (TrackTiming::path == kDirect) no features were detected: these are then the keyframe's features that lie in
+  /// the current view, moved into the current cam frame with T_key_cur (same descriptors, positions as accurate as
+  /// T_key_cur), so a LoopCloser sees the floor under the camera on every frame.
   const FrameFeatures& current_features() const;
 
   /// Valid-pixel mask of the rectified image (CV_8UC1, 255 = floor seen through the valid lens region).

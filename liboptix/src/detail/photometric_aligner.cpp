@@ -1,4 +1,4 @@
-// Inverse-compositional photometric homography alignment (photometric_aligner.hpp).
+// Inverse-compositional photometric homography alignment on a small pyramid (photometric_aligner.hpp).
 #include "detail/photometric_aligner.hpp"
 
 #include <opencv2/imgproc.hpp>
@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -14,6 +15,7 @@ namespace optix::detail {
 
 namespace {
 
+// Level 0 (the dense, accurate refinement) keeps the full-resolution normalization of session 1 unchanged:
 // Smoothed image divided by its local mean (normalized convolution inside the valid mask), times 100. The
 // illumination of a ring light falls off smoothly over the image (vignetting) and is fixed to the camera, not the
 // floor; after the division each pixel depends on the floor's reflectance pattern only, so the photometric error
@@ -84,33 +86,204 @@ Eigen::Matrix3d Generator(const Eigen::Matrix<double, 8, 1>& p) {
   return D;
 }
 
+cv::Size LevelSize(cv::Size size, int level) {
+  for (int l = 0; l < level; ++l) size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);
+  return size;
+}
+
+// Reflect-101 index (OpenCV's default border) for n >= 3.
+inline int Reflect(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - i : i); }
+
+// 5-tap binomial (1 4 6 4 1) / 16 smoothing and 2x decimation, like cv::pyrDown (output pixel (i, j) at input
+// (2i, 2j), reflect-101 border), 8-bit. Written out because cv::pyrDown allocates its row buffers on every call and
+// this runs on every frame; the loops are plain enough for the compiler to vectorize. row: scratch, reused.
+void PyrDown8U(const cv::Mat& src, cv::Mat* dst, std::vector<std::uint16_t>* row) {
+  const int w = src.cols, h = src.rows;
+  const cv::Size size = LevelSize(src.size(), 1);
+  dst->create(size, CV_8UC1);
+  row->resize(static_cast<std::size_t>(w) + 4);
+  std::uint16_t* padded = row->data();
+  std::uint16_t* b = padded + 2;
+  for (int i = 0; i < size.height; ++i) {
+    const unsigned char* r0 = src.ptr<unsigned char>(Reflect(2 * i - 2, h));
+    const unsigned char* r1 = src.ptr<unsigned char>(Reflect(2 * i - 1, h));
+    const unsigned char* r2 = src.ptr<unsigned char>(Reflect(2 * i, h));
+    const unsigned char* r3 = src.ptr<unsigned char>(Reflect(2 * i + 1, h));
+    const unsigned char* r4 = src.ptr<unsigned char>(Reflect(2 * i + 2, h));
+    for (int x = 0; x < w; ++x)
+      b[x] = static_cast<std::uint16_t>(r0[x] + r4[x] + 4 * (r1[x] + r3[x]) + 6 * r2[x]);
+    padded[0] = b[2];
+    padded[1] = b[1];
+    b[w] = b[w - 2];
+    b[w + 1] = b[w - 3];
+    unsigned char* out = dst->ptr<unsigned char>(i);
+    for (int j = 0; j < size.width; ++j) {
+      const std::uint16_t* q = padded + 2 * j;
+      out[j] = static_cast<unsigned char>((q[0] + q[4] + 4 * (q[1] + q[3]) + 6 * q[2] + 128) >> 8);
+    }
+  }
+}
+
+// Normalized box filter of radius r with zero outside the image (cv::boxFilter, BORDER_CONSTANT, normalize), float,
+// without allocation once *dst and *tmp have the size.
+void BoxFilter(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
+  const int w = src.cols, h = src.rows;
+  tmp->create(src.size(), CV_32F);
+  dst->create(src.size(), CV_32F);
+  const float scale = 1.0f / static_cast<float>((2 * r + 1) * (2 * r + 1));
+  for (int v = 0; v < h; ++v) {  // horizontal running sums
+    const float* in = src.ptr<float>(v);
+    float* out = tmp->ptr<float>(v);
+    double sum = 0.0;
+    for (int u = 0; u <= std::min(r, w - 1); ++u) sum += in[u];
+    for (int u = 0; u < w; ++u) {
+      out[u] = static_cast<float>(sum);
+      if (u + r + 1 < w) sum += in[u + r + 1];
+      if (u - r >= 0) sum -= in[u - r];
+    }
+  }
+  for (int v = 0; v < h; ++v) {  // vertical sums of 2r + 1 rows
+    float* out = dst->ptr<float>(v);
+    std::fill(out, out + w, 0.0f);
+    for (int dv = std::max(0, v - r); dv <= std::min(h - 1, v + r); ++dv) {
+      const float* in = tmp->ptr<float>(dv);
+      for (int u = 0; u < w; ++u) out[u] += in[u];
+    }
+    for (int u = 0; u < w; ++u) out[u] *= scale;
+  }
+}
+
 }  // namespace
 
-void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat& valid_mask,
-                                     const Eigen::Vector2d& center_px, double focal_px) {
-  center_px_ = center_px;
-  focal_px_ = focal_px;
-  points_.clear();
-  values_.clear();
-  jacobians_.clear();
-  const cv::Mat smooth = Normalize(key_rectified, valid_mask, options_.blur_sigma_px, options_.normalization_radius_px);
-  cv::Mat gx, gy;
-  // Central differences: d/du I = (I(u+1) - I(u-1)) / 2.
-  cv::Sobel(smooth, gx, CV_32F, 1, 0, 1, 0.5);
-  cv::Sobel(smooth, gy, CV_32F, 0, 1, 1, 0.5);
+void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
+  if (geometry_.source == valid_mask.data && geometry_.size == valid_mask.size()) return;
+  geometry_.source = valid_mask.data;
+  geometry_.size = valid_mask.size();
+  levels_used_ = std::clamp(options_.coarsest_level, 1, kLevels - 1);
+  geometry_.mask[0] = valid_mask;
+  cv::Mat eroded;
+  for (int l = 1; l < kLevels; ++l) {
+    // A level-l pixel (i, j) is level-0 pixel (2^l i, 2^l j); its pyrDown support (and the bilinear neighbour)
+    // reaches about 3 * 2^l level-0 pixels, all of which must be valid.
+    const int scale = 1 << l, r = 3 * scale;
+    cv::erode(valid_mask, eroded, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)),
+              cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    const cv::Size size = LevelSize(valid_mask.size(), l);
+    cv::Mat& mask = geometry_.mask[l];
+    mask.create(size, CV_8UC1);
+    for (int v = 0; v < size.height; ++v) {
+      unsigned char* out = mask.ptr<unsigned char>(v);
+      const int v0 = std::min(scale * v, eroded.rows - 1);
+      const unsigned char* in = eroded.ptr<unsigned char>(v0);
+      for (int u = 0; u < size.width; ++u) out[u] = in[std::min(scale * u, eroded.cols - 1)];
+    }
+  }
+  geometry_.mask[kNormLevel].convertTo(geometry_.norm_mask_f, CV_32F, 1.0 / 255.0);
+  const int r = std::max(1, static_cast<int>(std::lround(options_.normalization_radius_px / 4.0)));
+  cv::Mat tmp, once;
+  BoxFilter(geometry_.norm_mask_f, r, &tmp, &once);
+  BoxFilter(once, r, &tmp, &geometry_.norm_den);
+  levels_sample_.reserve(static_cast<std::size_t>(geometry_.norm_den.total() / 4 + 1));
+}
+
+// Local mean (normalized convolution of level kNormLevel inside its mask, two box passes: a smooth triangular
+// window of about normalization_radius_px). The illumination of a ring light falls off smoothly over the image
+// (vignetting) and is fixed to the camera, not the floor; dividing by it leaves the floor's reflectance pattern,
+// and lighting flicker (a global gain) cancels as well. Specular hot spots of the light are fixed in the image and
+// far brighter than the floor around them: where the local mean is well above the image's typical level it is set
+// to 0, which marks those pixels unusable instead of aligning them.
+void PhotometricAligner::BuildImage(const cv::Mat& rectified, Image* image) {
+  image->level[0] = rectified;
+  for (int l = 1; l < kLevels; ++l) {
+    if (l > std::max(levels_used_, kNormLevel)) break;
+    PyrDown8U(image->level[l - 1], &image->level[l], &pyramid_row_);
+  }
+  image->has_smooth0 = false;
+  if (options_.normalization_radius_px <= 0) return;
+  const int r = std::max(1, static_cast<int>(std::lround(options_.normalization_radius_px / 4.0)));
+  const cv::Mat& small = image->level[kNormLevel];
+  image->masked.create(small.size(), CV_32F);
+  for (int v = 0; v < small.rows; ++v) {
+    const unsigned char* in = small.ptr<unsigned char>(v);
+    const float* m = geometry_.norm_mask_f.ptr<float>(v);
+    float* out = image->masked.ptr<float>(v);
+    for (int u = 0; u < small.cols; ++u) out[u] = in[u] * m[u];
+  }
+  BoxFilter(image->masked, r, &box_tmp_, &image->norm_tmp);
+  BoxFilter(image->norm_tmp, r, &box_tmp_, &image->local);
+  levels_sample_.clear();
+  const cv::Mat& mask = geometry_.mask[kNormLevel];
+  for (int v = 0; v < image->local.rows; ++v) {
+    float* pl = image->local.ptr<float>(v);
+    const float* pd = geometry_.norm_den.ptr<float>(v);
+    const unsigned char* pm = mask.ptr<unsigned char>(v);
+    for (int u = 0; u < image->local.cols; ++u) {
+      pl[u] = pd[u] > 0.05f ? pl[u] / pd[u] : 0.0f;
+      if (pm[u] && (u % 2) == 0 && (v % 2) == 0 && levels_sample_.size() < levels_sample_.capacity())
+        levels_sample_.push_back(pl[u]);
+    }
+  }
+  float bright = std::numeric_limits<float>::max();
+  if (!levels_sample_.empty()) {
+    std::nth_element(levels_sample_.begin(), levels_sample_.begin() + levels_sample_.size() / 2,
+                     levels_sample_.end());
+    bright = 1.35f * levels_sample_[levels_sample_.size() / 2];
+  }
+  for (int v = 0; v < image->local.rows; ++v) {
+    float* pl = image->local.ptr<float>(v);
+    for (int u = 0; u < image->local.cols; ++u)
+      if (!(pl[u] > 1.0f && pl[u] < bright)) pl[u] = 0.0f;
+  }
+}
+
+void PhotometricAligner::EnsureSmooth0(Image* image) {
+  if (image->has_smooth0) return;
+  image->smooth0 = Normalize(image->level[0], geometry_.mask[0], options_.blur_sigma_px,
+                             options_.normalization_radius_px);
+  image->has_smooth0 = true;
+}
+
+// Local mean at level-0 position (u0, v0), bilinear on level kNormLevel; 0 when unusable (or 100 when the
+// normalization is off, so 100 * S / L = S).
+double PhotometricAligner::LocalMean(const Image& image, double u0, double v0) const {
+  if (options_.normalization_radius_px <= 0) return 100.0;
+  constexpr double kInv = 1.0 / (1 << kNormLevel);
+  const double u = u0 * kInv, v = v0 * kInv;
+  const int iu = static_cast<int>(std::floor(u)), iv = static_cast<int>(std::floor(v));
+  if (iu < 0 || iv < 0 || iu + 1 >= image.local.cols || iv + 1 >= image.local.rows) return 0.0;
+  const float* p0 = image.local.ptr<float>(iv);
+  const float* p1 = image.local.ptr<float>(iv + 1);
+  const float a = p0[iu], b = p0[iu + 1], c = p1[iu], d = p1[iu + 1];
+  if (a <= 0.0f || b <= 0.0f || c <= 0.0f || d <= 0.0f) return 0.0;
+  const double fu = u - iu, fv = v - iv;
+  return (1.0 - fv) * ((1.0 - fu) * a + fu * b) + fv * ((1.0 - fu) * c + fu * d);
+}
+
+void PhotometricAligner::BuildDenseTemplate() {
+  // Level 0: the session-1 selection on the normalized full-resolution keyframe, unchanged.
+  TemplateLevel& t = levels_[0];
+  t.x.clear();
+  t.y.clear();
+  t.value.clear();
+  t.jacobian.clear();
+  EnsureSmooth0(&key_);
+  const cv::Mat& key_rectified = key_.level[0];
+  const cv::Mat& valid_mask = geometry_.mask[0];
+  const cv::Mat& smooth = key_.smooth0;
+  cv::Sobel(smooth, gx_, CV_32F, 1, 0, 1, 0.5);
+  cv::Sobel(smooth, gy_, CV_32F, 0, 1, 1, 0.5);
   const int block = options_.block_px;
   const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
   const int sat = options_.saturation_level;
-  std::vector<std::pair<float, cv::Point>> candidates;
   for (int by = 1; by + 1 < key_rectified.rows; by += block) {
     for (int bx = 1; bx + 1 < key_rectified.cols; bx += block) {
-      candidates.clear();
+      candidates_.clear();
       const int y_end = std::min(by + block, key_rectified.rows - 1);
       const int x_end = std::min(bx + block, key_rectified.cols - 1);
       for (int v = by; v < y_end; ++v) {
         const unsigned char* m = valid_mask.ptr<unsigned char>(v);
-        const float* pgx = gx.ptr<float>(v);
-        const float* pgy = gy.ptr<float>(v);
+        const float* pgx = gx_.ptr<float>(v);
+        const float* pgy = gy_.ptr<float>(v);
         for (int u = bx; u < x_end; ++u) {
           if (m[u] == 0) continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
@@ -120,125 +293,240 @@ void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat
             for (int du = -1; du <= 1; ++du)
               if (key_rectified.at<unsigned char>(v + dv, u + du) >= sat || smooth.at<float>(v + dv, u + du) < 0.0f)
                 saturated = true;
-          if (!saturated) candidates.emplace_back(g2, cv::Point(u, v));
+          if (!saturated) candidates_.emplace_back(g2, cv::Point(u, v));
         }
       }
-      const int keep = std::min<int>(options_.pixels_per_block, static_cast<int>(candidates.size()));
-      std::partial_sort(candidates.begin(), candidates.begin() + keep, candidates.end(),
+      const int keep = std::min<int>(options_.pixels_per_block, static_cast<int>(candidates_.size()));
+      std::partial_sort(candidates_.begin(), candidates_.begin() + keep, candidates_.end(),
                         [](const auto& a, const auto& b) { return a.first > b.first; });
       for (int k = 0; k < keep; ++k) {
-        const cv::Point p = candidates[k].second;
-        const Eigen::Vector2d x((p.x - center_px_.x()) / focal_px_, (p.y - center_px_.y()) / focal_px_);
+        const cv::Point p = candidates_[k].second;
+        const double xn = (p.x - center_px_.x()) / focal_px_, yn = (p.y - center_px_.y()) / focal_px_;
         // Gradient with respect to normalized coordinates.
-        const double gu = gx.at<float>(p) * focal_px_, gv = gy.at<float>(p) * focal_px_;
+        const double gu = gx_.at<float>(p) * focal_px_, gv = gy_.at<float>(p) * focal_px_;
         Eigen::Matrix<double, 8, 1> j;
-        j << gu * x.x(), gu * x.y(), gu, gv * x.x(), gv * x.y(), gv,
-            -(gu * x.x() + gv * x.y()) * x.x(), -(gu * x.x() + gv * x.y()) * x.y();
-        points_.push_back(x);
-        values_.push_back(smooth.at<float>(p));
-        jacobians_.push_back(j);
+        j << gu * xn, gu * yn, gu, gv * xn, gv * yn, gv, -(gu * xn + gv * yn) * xn, -(gu * xn + gv * yn) * yn;
+        t.x.push_back(xn);
+        t.y.push_back(yn);
+        t.value.push_back(smooth.at<float>(p));
+        t.jacobian.push_back(j);
       }
     }
   }
+  const std::size_t n = t.x.size();
+  t.sampled.resize(n);
+  t.residual.resize(n);
+  t.weight.resize(n);
+  t.used.resize(n);
+  t.abs_residual.reserve(n);
 }
 
-PhotometricAligner::Result PhotometricAligner::Align(const cv::Mat& cur_rectified, const cv::Mat& valid_mask,
-                                                     const Eigen::Matrix3d& H_init) const {
-  Result result;
-  result.H_cur_key = H_init / H_init(2, 2);
-  if (points_.empty()) return result;
-  const cv::Mat smooth = Normalize(cur_rectified, valid_mask, options_.blur_sigma_px, options_.normalization_radius_px);
-  const int n = static_cast<int>(points_.size());
-  const int cols = smooth.cols, rows = smooth.rows;
+void PhotometricAligner::BuildTemplateLevel(int level) {
+  TemplateLevel& t = levels_[level];
+  t.x.clear();
+  t.y.clear();
+  t.value.clear();
+  t.jacobian.clear();
+  const cv::Mat& mask = geometry_.mask[level];
+  key_.level[level].convertTo(level_f_, CV_32F);
+  const cv::Mat* source = &level_f_;  // float intensities of this level
+  // Saturated pixels (and their 3x3 neighbourhood) are never used.
+  cv::compare(key_.level[level], cv::Scalar(options_.saturation_level), saturated_, cv::CMP_GE);
+  cv::dilate(saturated_, saturated_, cv::Mat());
+  // Central differences: d/du I = (I(u+1) - I(u-1)) / 2.
+  cv::Sobel(*source, gx_, CV_32F, 1, 0, 1, 0.5);
+  cv::Sobel(*source, gy_, CV_32F, 0, 1, 1, 0.5);
+
+  int block = options_.block_px, per_block = options_.pixels_per_block;
+  if (level > 0) {
+    const double valid = static_cast<double>(cv::countNonZero(mask));
+    const double target = std::max(16.0, options_.pyramid_pixels / std::pow(4.0, level - 1));
+    block = std::max(1, static_cast<int>(std::lround(std::sqrt(valid / target))));
+    per_block = 1;
+  }
+  const int scale = 1 << level;
+  const double focal_l = focal_px_ / scale;
+  const double min_g = options_.min_gradient;
+  const int rows = source->rows, cols = source->cols;
+  for (int by = 1; by + 1 < rows; by += block) {
+    for (int bx = 1; bx + 1 < cols; bx += block) {
+      const int y_end = std::min(by + block, rows - 1), x_end = std::min(bx + block, cols - 1);
+      // The local mean is nearly constant over a block: one value scales the threshold, the ranking is exact.
+      const double block_mean = LocalMean(key_, scale * 0.5 * (bx + x_end - 1), scale * 0.5 * (by + y_end - 1));
+      if (!(block_mean > 0.0)) continue;
+      const float min_g2 = static_cast<float>(min_g * min_g * block_mean * block_mean / 1e4);
+      candidates_.clear();
+      for (int v = by; v < y_end; ++v) {
+        const unsigned char* m = mask.ptr<unsigned char>(v);
+        const unsigned char* sat = saturated_.ptr<unsigned char>(v);
+        const float* pgx = gx_.ptr<float>(v);
+        const float* pgy = gy_.ptr<float>(v);
+        for (int u = bx; u < x_end; ++u) {
+          if (m[u] == 0 || sat[u] != 0) continue;
+          const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
+          if (g2 >= min_g2) candidates_.emplace_back(g2, cv::Point(u, v));
+        }
+      }
+      const int keep = std::min<int>(per_block, static_cast<int>(candidates_.size()));
+      std::partial_sort(candidates_.begin(), candidates_.begin() + keep, candidates_.end(),
+                        [](const auto& a, const auto& b) { return a.first > b.first; });
+      for (int k = 0; k < keep; ++k) {
+        const cv::Point p = candidates_[k].second;
+        const double u0 = scale * p.x, v0 = scale * p.y;
+        const double mean = LocalMean(key_, u0, v0);
+        if (!(mean > 0.0)) continue;
+        const double norm = 100.0 / mean;
+        const double xn = (u0 - center_px_.x()) / focal_px_, yn = (v0 - center_px_.y()) / focal_px_;
+        // Gradient of the normalized intensity with respect to normalized coordinates (the local mean's own
+        // gradient is neglected: it changes the convergence rate, not the fixed point).
+        const double gu = gx_.at<float>(p) * norm * focal_l, gv = gy_.at<float>(p) * norm * focal_l;
+        Eigen::Matrix<double, 8, 1> j;
+        j << gu * xn, gu * yn, gu, gv * xn, gv * yn, gv, -(gu * xn + gv * yn) * xn, -(gu * xn + gv * yn) * yn;
+        t.x.push_back(xn);
+        t.y.push_back(yn);
+        t.value.push_back(static_cast<float>(source->at<float>(p) * norm));
+        t.jacobian.push_back(j);
+      }
+    }
+  }
+  const std::size_t n = t.x.size();
+  t.sampled.resize(n);
+  t.residual.resize(n);
+  t.weight.resize(n);
+  t.used.resize(n);
+  t.abs_residual.reserve(n);
+}
+
+void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat& valid_mask,
+                                     const Eigen::Vector2d& center_px, double focal_px) {
+  center_px_ = center_px;
+  focal_px_ = focal_px;
+  PrepareGeometry(valid_mask);
+  BuildImage(key_rectified, &key_);
+  BuildDenseTemplate();
+  for (int l = 1; l <= levels_used_; ++l) BuildTemplateLevel(l);
+  for (int l = levels_used_ + 1; l < kLevels; ++l) levels_[l].x.clear();
+  key_.level[0] = cv::Mat();  // the caller's buffer is not needed any more
+}
+
+void PhotometricAligner::PrepareFrame(const cv::Mat& cur_rectified, const cv::Mat& valid_mask) {
+  PrepareGeometry(valid_mask);
+  BuildImage(cur_rectified, &cur_);
+}
+
+bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilon_px, Eigen::Matrix3d* H_io,
+                                    Result* result) {
+  TemplateLevel& t = levels_[level];
+  const int n = static_cast<int>(t.x.size());
+  const int scale = 1 << level;
+  const double inv_scale = 1.0 / scale, focal_l = focal_px_ / scale;
+  const cv::Mat& mask = geometry_.mask[level];
+  const cv::Mat& raw = cur_.level[level];  // 8-bit (saturation test; level >= 1 also the intensities)
+  const bool float_source = level == 0;
+  if (float_source) EnsureSmooth0(&cur_);
+  const cv::Mat& smooth0 = cur_.smooth0;
+  const int cols = raw.cols, rows = raw.rows;
   const int sat = options_.saturation_level;
-  const Eigen::Matrix<double, 8, 4> basis = SimilarityBasis();
   const int dof = options_.full_homography ? 8 : 4;
+  const Eigen::Matrix<double, 8, 4> basis = SimilarityBasis();
+  const double corner_x = 0.5 * geometry_.size.width / focal_px_, corner_y = 0.5 * geometry_.size.height / focal_px_;
+  std::fill(t.weight.begin(), t.weight.end(), 1.0);
+  Eigen::Matrix3d H = *H_io;
+  Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Zero();
+  result->num_template_pixels = n;
 
-  std::vector<double> residual(n), weight(n, 1.0);
-  std::vector<float> sampled(n);
-  std::vector<unsigned char> used(n);
-  std::vector<double> abs_residual;
-  abs_residual.reserve(n);
-  double gain = 1.0, offset = 0.0;
-  Eigen::Matrix3d H = result.H_cur_key;
-  const double corner_x = 0.5 * cols / focal_px_, corner_y = 0.5 * rows / focal_px_;
-
-  for (int it = 0; it < options_.max_iterations; ++it) {
-    result.iterations = it + 1;
+  for (int it = 0; it < max_iterations; ++it) {
+    result->iterations = it + 1;
     // Sample the current frame at the warped template points.
     int count = 0;
     for (int i = 0; i < n; ++i) {
-      used[i] = 0;
-      const Eigen::Vector3d w = H * Eigen::Vector3d(points_[i].x(), points_[i].y(), 1.0);
-      if (!(w.z() > 1e-9)) continue;
-      const double u = center_px_.x() + focal_px_ * w.x() / w.z();
-      const double v = center_px_.y() + focal_px_ * w.y() / w.z();
-      const int u0 = static_cast<int>(std::floor(u)), v0 = static_cast<int>(std::floor(v));
-      if (u0 < 0 || v0 < 0 || u0 + 1 >= cols || v0 + 1 >= rows) continue;
-      const unsigned char* m0 = valid_mask.ptr<unsigned char>(v0);
-      const unsigned char* m1 = valid_mask.ptr<unsigned char>(v0 + 1);
-      if (!m0[u0] || !m0[u0 + 1] || !m1[u0] || !m1[u0 + 1]) continue;
-      const unsigned char* r0 = cur_rectified.ptr<unsigned char>(v0);
-      const unsigned char* r1 = cur_rectified.ptr<unsigned char>(v0 + 1);
-      if (r0[u0] >= sat || r0[u0 + 1] >= sat || r1[u0] >= sat || r1[u0 + 1] >= sat) continue;
-      const double fu = u - u0, fv = v - v0;
-      const float* s0 = smooth.ptr<float>(v0);
-      const float* s1 = smooth.ptr<float>(v0 + 1);
-      if (s0[u0] < 0.0f || s0[u0 + 1] < 0.0f || s1[u0] < 0.0f || s1[u0 + 1] < 0.0f) continue;  // hot spot
-      sampled[i] = static_cast<float>((1.0 - fv) * ((1.0 - fu) * s0[u0] + fu * s0[u0 + 1]) +
-                                      fv * ((1.0 - fu) * s1[u0] + fu * s1[u0 + 1]));
-      used[i] = 1;
+      t.used[i] = 0;
+      const double wz = H(2, 0) * t.x[i] + H(2, 1) * t.y[i] + H(2, 2);
+      if (!(wz > 1e-9)) continue;
+      const double wx = H(0, 0) * t.x[i] + H(0, 1) * t.y[i] + H(0, 2);
+      const double wy = H(1, 0) * t.x[i] + H(1, 1) * t.y[i] + H(1, 2);
+      const double u0 = center_px_.x() + focal_px_ * wx / wz, v0 = center_px_.y() + focal_px_ * wy / wz;
+      const double u = u0 * inv_scale, v = v0 * inv_scale;
+      if (!(u >= 0.0 && v >= 0.0)) continue;
+      const int iu = static_cast<int>(u), iv = static_cast<int>(v);
+      if (iu + 1 >= cols || iv + 1 >= rows) continue;
+      const unsigned char* m0 = mask.ptr<unsigned char>(iv);
+      const unsigned char* m1 = mask.ptr<unsigned char>(iv + 1);
+      if (!m0[iu] || !m0[iu + 1] || !m1[iu] || !m1[iu + 1]) continue;
+      const unsigned char* r0 = raw.ptr<unsigned char>(iv);
+      const unsigned char* r1 = raw.ptr<unsigned char>(iv + 1);
+      if (r0[iu] >= sat || r0[iu + 1] >= sat || r1[iu] >= sat || r1[iu + 1] >= sat) continue;
+      const double fu = u - iu, fv = v - iv;
+      if (float_source) {
+        // Level 0: the normalized image itself (-1 marks hot spots).
+        const float* s0 = smooth0.ptr<float>(iv);
+        const float* s1 = smooth0.ptr<float>(iv + 1);
+        if (s0[iu] < 0.0f || s0[iu + 1] < 0.0f || s1[iu] < 0.0f || s1[iu + 1] < 0.0f) continue;
+        t.sampled[i] = static_cast<float>((1.0 - fv) * ((1.0 - fu) * s0[iu] + fu * s0[iu + 1]) +
+                                          fv * ((1.0 - fu) * s1[iu] + fu * s1[iu + 1]));
+      } else {
+        const double mean = LocalMean(cur_, u0, v0);
+        if (!(mean > 0.0)) continue;  // hot spot
+        const double s =
+            (1.0 - fv) * ((1.0 - fu) * r0[iu] + fu * r0[iu + 1]) + fv * ((1.0 - fu) * r1[iu] + fu * r1[iu + 1]);
+        t.sampled[i] = static_cast<float>(100.0 * s / mean);
+      }
+      t.used[i] = 1;
       ++count;
     }
-    result.num_pixels = count;
-    if (count < 8 * dof) return result;
+    result->num_pixels = count;
+    if (count < 8 * dof) return false;
 
     // Photometric gain and offset: weighted least squares of sampled = gain * template + offset.
     {
       double sw = 0, st = 0, si = 0, stt = 0, sti = 0;
       for (int i = 0; i < n; ++i) {
-        if (!used[i]) continue;
-        const double w = weight[i], t = values_[i], s = sampled[i];
-        sw += w, st += w * t, si += w * s, stt += w * t * t, sti += w * t * s;
+        if (!t.used[i]) continue;
+        const double w = t.weight[i], tv = t.value[i], s = t.sampled[i];
+        sw += w, st += w * tv, si += w * s, stt += w * tv * tv, sti += w * tv * s;
       }
       const double det = sw * stt - st * st;
       if (det > 1e-9 * sw * sw) {
-        gain = (sw * sti - st * si) / det;
-        offset = (si - gain * st) / sw;
+        gain_ = (sw * sti - st * si) / det;
+        offset_ = (si - gain_ * st) / sw;
       }
-      if (!(gain > 0.2 && gain < 5.0)) {
-        gain = 1.0;
-        offset = 0.0;
+      if (!(gain_ > 0.2 && gain_ < 5.0)) {
+        gain_ = 1.0;
+        offset_ = 0.0;
       }
     }
-    abs_residual.clear();
+    t.abs_residual.clear();
     for (int i = 0; i < n; ++i) {
-      if (!used[i]) continue;
-      residual[i] = (sampled[i] - offset) / gain - values_[i];
-      abs_residual.push_back(std::abs(residual[i]));
+      if (!t.used[i]) continue;
+      t.residual[i] = (t.sampled[i] - offset_) / gain_ - t.value[i];
+      t.abs_residual.push_back(std::abs(t.residual[i]));
     }
-    const std::size_t mid = abs_residual.size() / 2;
-    std::nth_element(abs_residual.begin(), abs_residual.begin() + mid, abs_residual.end());
-    const double scale = std::max(0.5, 1.4826 * abs_residual[mid]);
-    const double k = options_.huber_scale * scale;
+    const std::size_t mid = t.abs_residual.size() / 2;
+    std::nth_element(t.abs_residual.begin(), t.abs_residual.begin() + mid, t.abs_residual.end());
+    const double robust_scale = std::max(0.5, 1.4826 * t.abs_residual[mid]);
+    const double k = options_.huber_scale * robust_scale;
 
-    Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Zero();
+    // The normal matrix is rebuilt on the first iterations of a level (and on every iteration of the dense level
+    // 0); later iterations keep it. The fixed point sum w J e = 0 does not depend on it, only the step length.
+    const bool rebuild = level == 0 || it < 2;
+    if (rebuild) A.setZero();
     Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
     double sum2 = 0.0;
     int inliers = 0;
     for (int i = 0; i < n; ++i) {
-      if (!used[i]) continue;
-      const double e = residual[i], ae = std::abs(e);
+      if (!t.used[i]) continue;
+      const double e = t.residual[i], ae = std::abs(e);
       const double w = ae <= k ? 1.0 : k / ae;
-      weight[i] = w;
+      t.weight[i] = w;
       if (ae <= k) ++inliers;
       sum2 += e * e;
-      A.selfadjointView<Eigen::Upper>().rankUpdate(jacobians_[i], w);
-      b += (w * e) * jacobians_[i];
+      if (rebuild) A.selfadjointView<Eigen::Upper>().rankUpdate(t.jacobian[i], w);
+      b += (w * e) * t.jacobian[i];
     }
-    A = A.selfadjointView<Eigen::Upper>();
-    result.rms = std::sqrt(sum2 / count);
-    result.inlier_fraction = static_cast<double>(inliers) / count;
+    if (rebuild) A.triangularView<Eigen::StrictlyLower>() = A.transpose();
+    result->rms = std::sqrt(sum2 / count);
+    result->inlier_fraction = static_cast<double>(inliers) / count;
+    result->num_inliers = inliers;
     Eigen::Matrix<double, 8, 1> delta;
     if (dof == 8) {
       delta = A.ldlt().solve(b);
@@ -247,26 +535,57 @@ PhotometricAligner::Result PhotometricAligner::Align(const cv::Mat& cur_rectifie
       const Eigen::Vector4d b4 = basis.transpose() * b;
       delta = basis * A4.ldlt().solve(b4);
     }
-    if (!delta.allFinite()) return result;
+    if (!delta.allFinite()) return false;
     const Eigen::Matrix3d step = Eigen::Matrix3d::Identity() + Generator(delta);
     H = H * step.inverse();
     H /= H(2, 2);
-    // Largest displacement of the image corners caused by this step, px.
+    // Largest displacement of the image corners caused by this step, this level's px.
     double moved = 0.0;
     for (double sx : {-corner_x, corner_x}) {
       for (double sy : {-corner_y, corner_y}) {
         const Eigen::Vector3d c(sx, sy, 1.0);
         const Eigen::Vector3d d = step * c;
-        moved = std::max(moved, focal_px_ * (d.head<2>() / d.z() - c.head<2>()).norm());
+        moved = std::max(moved, focal_l * (d.head<2>() / d.z() - c.head<2>()).norm());
       }
     }
-    result.H_cur_key = H;
-    result.gain = gain;
-    result.offset = offset;
-    if (moved < options_.epsilon_px) break;
+    *H_io = H;
+    if (moved < epsilon_px) break;
   }
-  result.success = result.H_cur_key.allFinite();
+  return H.allFinite();
+}
+
+PhotometricAligner::Result PhotometricAligner::Align(const Eigen::Matrix3d& H_init, int coarsest, int finest) {
+  Result result;
+  result.H_cur_key = H_init / H_init(2, 2);
+  if (!has_template() || cur_.level[0].empty()) return result;
+  coarsest = std::clamp(coarsest, 0, levels_used_);
+  finest = std::clamp(finest, 0, coarsest);
+  gain_ = 1.0;
+  offset_ = 0.0;
+  Eigen::Matrix3d H = result.H_cur_key;
+  for (int level = coarsest; level >= finest; --level) {
+    if (levels_[level].x.empty()) continue;
+    Result level_result;
+    const bool dense = level == 0;
+    const bool ok = AlignLevel(level, dense ? options_.max_iterations : options_.pyramid_max_iterations,
+                               dense ? options_.epsilon_px : options_.pyramid_epsilon_px, &H, &level_result);
+    level_result.H_cur_key = H;
+    level_result.gain = gain_;
+    level_result.offset = offset_;
+    result = level_result;
+    if (!ok) {
+      result.success = false;
+      return result;
+    }
+  }
+  result.success = result.H_cur_key.allFinite() && result.num_pixels > 0;
   return result;
+}
+
+PhotometricAligner::Result PhotometricAligner::Align(const cv::Mat& cur_rectified, const cv::Mat& valid_mask,
+                                                     const Eigen::Matrix3d& H_init) {
+  PrepareFrame(cur_rectified, valid_mask);
+  return Align(H_init, 0, 0);
 }
 
 }  // namespace optix::detail

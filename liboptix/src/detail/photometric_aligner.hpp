@@ -5,11 +5,25 @@
 // Coordinates are normalized rectified coordinates x = (u - cx) / f, y = (v - cy) / f, where (cx, cy) is the
 // rectified foot point and f = floor_distance_mm / mm_per_px the virtual focal length, so a homography here is the
 // projective map between two virtual straight-down cameras (used by planar_motion.hpp).
+//
+// Pyramid. Level 0 is the rectified image, Gaussian-smoothed and divided by its full-resolution local mean
+// (float); level l >= 1 is cv::pyrDown applied l times (8-bit), so a level-l pixel (i, j) sits at level-0 pixel
+// (2^l i, 2^l j). The template keeps a dense pixel set on level 0 (block_px / pixels_per_block: the accurate
+// refinement, run where an estimate accumulates; the session-1 computation, unchanged) and a sparse set on each
+// level 1..coarsest_level (pyramid_pixels: the cheap per-frame direct alignment), whose intensities are divided by
+// a local mean computed once per image on level 2 (bilinearly interpolated). Each level applies the same operator
+// to template and frame, so the alignment stays unbiased under camera-fixed illumination.
+//
+// Cost model. SetTemplate (a keyframe) processes the whole image; PrepareFrame builds the two pyrDown levels and
+// the local mean (about two quarter-image passes); Align touches only the template pixels. After the first call
+// with a given image size nothing allocates (all buffers are members and reused).
 #pragma once
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include <array>
+#include <cstdint>
 #include <vector>
 
 namespace optix::detail {
@@ -18,13 +32,13 @@ struct PhotometricAlignerOptions {
   int max_iterations = 30;
   /// Convergence: the largest displacement change of the image corners, px.
   double epsilon_px = 1e-4;
-  /// Gaussian pre-smoothing of template and frame, px (wider basin, less noise; the same on both, so unbiased).
+  /// Gaussian pre-smoothing of template and frame on level 0, px (wider basin, less noise; the same on both).
   double blur_sigma_px = 1.0;
   /// Both images are divided by their local mean over a window of about this radius, px (0 = off), which removes
   /// camera-fixed illumination (vignetting) and flicker. Much larger than the texture, much smaller than the
   /// illumination falloff.
   int normalization_radius_px = 12;
-  /// Selection: pixels per block of block_px x block_px with the strongest gradient.
+  /// Level-0 selection: pixels per block of block_px x block_px with the strongest gradient.
   int block_px = 6;
   int pixels_per_block = 1;
   /// Pixels whose gradient magnitude is below this (grey levels / px, after smoothing) are never used.
@@ -35,39 +49,100 @@ struct PhotometricAlignerOptions {
   double huber_scale = 2.0;
   /// Estimate all 8 homography parameters (false: similarity, 4 parameters).
   bool full_homography = true;
+  /// Coarsest pyramid level of the direct alignment (1..3).
+  int coarsest_level = 2;
+  /// Template pixels kept on pyramid level 1 (level l >= 2 keeps a quarter of level l-1's count).
+  int pyramid_pixels = 8000;
+  /// Iterations and convergence threshold (that level's px) on each pyramid level.
+  int pyramid_max_iterations = 12;
+  double pyramid_epsilon_px = 2e-3;
 };
 
 class PhotometricAligner {
  public:
   explicit PhotometricAligner(const PhotometricAlignerOptions& options) : options_(options) {}
 
-  /// Precomputes the template from the keyframe's rectified image and its valid mask.
+  /// Precomputes the template (all levels) from the keyframe's rectified image and its valid mask.
   void SetTemplate(const cv::Mat& key_rectified, const cv::Mat& valid_mask, const Eigen::Vector2d& center_px,
                    double focal_px);
-  bool has_template() const { return !points_.empty(); }
-  int num_template_pixels() const { return static_cast<int>(points_.size()); }
+  bool has_template() const { return !levels_[0].x.empty(); }
+  /// Template pixels on a level (0 = dense level-0 set).
+  int num_template_pixels(int level = 0) const { return static_cast<int>(levels_[level].x.size()); }
 
   struct Result {
     bool success = false;
     /// Maps keyframe normalized coordinates to current-frame normalized coordinates (H(2,2) = 1).
     Eigen::Matrix3d H_cur_key = Eigen::Matrix3d::Identity();
-    int iterations = 0;
-    int num_pixels = 0;        ///< template pixels that landed in the valid current view
-    double rms = 0.0;          ///< RMS photometric residual, grey levels
-    double inlier_fraction = 0.0;  ///< share of used pixels below the Huber threshold
+    int iterations = 0;        ///< on the finest level aligned
+    int num_pixels = 0;        ///< template pixels that landed in the valid current view (finest level)
+    int num_template_pixels = 0;  ///< template pixels of the finest level
+    double rms = 0.0;          ///< RMS photometric residual, grey levels (finest level)
+    double inlier_fraction = 0.0;  ///< share of used pixels below the Huber threshold (finest level)
+    int num_inliers = 0;       ///< used pixels below the Huber threshold (finest level)
     double gain = 1.0, offset = 0.0;
   };
 
-  /// Aligns the current rectified frame starting from H_init (keyframe -> current, normalized).
-  Result Align(const cv::Mat& cur_rectified, const cv::Mat& valid_mask, const Eigen::Matrix3d& H_init) const;
+  /// Builds the current frame's pyramid and local mean. Must precede Align for that frame; the image must stay
+  /// alive and unchanged until the last Align on it. valid_mask: the same mask as the template's.
+  void PrepareFrame(const cv::Mat& cur_rectified, const cv::Mat& valid_mask);
+
+  /// Aligns the prepared frame, coarse to fine over levels coarsest..finest (0 = the dense level-0 set, which
+  /// smooths level 0 of the frame on first use), starting from H_init (keyframe -> current, normalized).
+  Result Align(const Eigen::Matrix3d& H_init, int coarsest, int finest);
+
+  /// PrepareFrame + Align on level 0 only (the accurate refinement from a good initial guess).
+  Result Align(const cv::Mat& cur_rectified, const cv::Mat& valid_mask, const Eigen::Matrix3d& H_init);
 
  private:
+  static constexpr int kLevels = 4;
+  static constexpr int kNormLevel = 2;  // the local mean lives on this level
+
+  struct TemplateLevel {
+    std::vector<double> x, y;      // normalized keyframe coordinates
+    std::vector<float> value;      // normalized template intensities
+    std::vector<Eigen::Matrix<double, 8, 1>> jacobian;  // steepest-descent rows
+    // Per-frame workspace, sized with the template.
+    std::vector<float> sampled;
+    std::vector<double> residual, weight;
+    std::vector<unsigned char> used;
+    std::vector<double> abs_residual;
+  };
+  struct Geometry {  // per-level masks derived from the valid mask (constant for a tracker)
+    const unsigned char* source = nullptr;
+    cv::Size size;
+    std::array<cv::Mat, kLevels> mask;  // 255 where a level pixel's smoothing support is valid
+    cv::Mat norm_mask_f;                // kNormLevel, float 0/1
+    cv::Mat norm_den;                   // kNormLevel, normalized-convolution denominator
+  };
+  struct Image {  // one image (template or frame) in pyramid form
+    std::array<cv::Mat, kLevels> level;  // [0]: 8-bit source view; [1..]: 8-bit pyrDown
+    cv::Mat smooth0;                     // level 0 normalized, float, -1 = hot spot (built on demand)
+    bool has_smooth0 = false;
+    cv::Mat masked, norm_tmp, local;     // kNormLevel: float local mean, 0 = unusable
+  };
+
+  void PrepareGeometry(const cv::Mat& valid_mask);
+  void BuildImage(const cv::Mat& rectified, Image* image);
+  void EnsureSmooth0(Image* image);
+  double LocalMean(const Image& image, double u0, double v0) const;
+  void BuildDenseTemplate();
+  void BuildTemplateLevel(int level);
+  bool AlignLevel(int level, int max_iterations, double epsilon_px, Eigen::Matrix3d* H, Result* result);
+
   PhotometricAlignerOptions options_;
   Eigen::Vector2d center_px_ = Eigen::Vector2d::Zero();
   double focal_px_ = 1.0;
-  std::vector<Eigen::Vector2d> points_;      // normalized keyframe coordinates
-  std::vector<float> values_;                // smoothed template intensities
-  std::vector<Eigen::Matrix<double, 8, 1>> jacobians_;  // steepest-descent rows
+  int levels_used_ = 3;
+  Geometry geometry_;
+  Image key_, cur_;
+  std::array<TemplateLevel, kLevels> levels_;
+  // SetTemplate workspace.
+  cv::Mat gx_, gy_, saturated_, level_f_;
+  std::vector<std::pair<float, cv::Point>> candidates_;
+  std::vector<float> levels_sample_;
+  std::vector<std::uint16_t> pyramid_row_;
+  cv::Mat box_tmp_;
+  double gain_ = 1.0, offset_ = 0.0;
 };
 
 }  // namespace optix::detail

@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 
+#include <array>
 #include <cmath>
 
 namespace optix::detail {
@@ -45,21 +46,23 @@ Eigen::Vector2d Apply(const Eigen::Matrix3d& H, const Eigen::Vector2d& x) {
 PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
                              const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
                              bool estimate_scale, bool estimate_tilt) {
+  // Fixed sizes throughout: this runs once per tracked frame and must not allocate (tests/test_hot_path_alloc).
   constexpr int kGrid = 5;
-  std::vector<Eigen::Vector2d> samples, targets;
+  constexpr int m = kGrid * kGrid;
+  using Residuals = Eigen::Matrix<double, 2 * m, 1>;
+  std::array<Eigen::Vector2d, m> samples, targets;
   for (int i = 0; i < kGrid; ++i) {
     for (int j = 0; j < kGrid; ++j) {
       const Eigen::Vector2d x((2.0 * i / (kGrid - 1) - 1.0) * half_extent.x(),
                               (2.0 * j / (kGrid - 1) - 1.0) * half_extent.y());
-      samples.push_back(x);
-      targets.push_back(Apply(H_key_cur, x));
+      samples[i * kGrid + j] = x;
+      targets[i * kGrid + j] = Apply(H_key_cur, x);
     }
   }
   const Eigen::Matrix3d G_key = TiltHomography(tilt_key_rad);
-  const int m = static_cast<int>(samples.size());
   auto residuals = [&](const Params& p) {
     const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(p)) * TiltHomography(p.tail<2>()).transpose();
-    Eigen::VectorXd r(2 * m);
+    Residuals r;
     for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = Apply(H, samples[k]) - targets[k];
     return r;
   };
@@ -67,8 +70,8 @@ PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vect
   p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
   bool free[6] = {true, estimate_scale, true, true, estimate_tilt, estimate_tilt};
   for (int it = 0; it < 12; ++it) {
-    const Eigen::VectorXd r0 = residuals(p);
-    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(2 * m, 6);
+    const Residuals r0 = residuals(p);
+    Eigen::Matrix<double, 2 * m, 6> J = Eigen::Matrix<double, 2 * m, 6>::Zero();
     for (int c = 0; c < 6; ++c) {
       if (!free[c]) continue;
       const double h = 1e-6;
@@ -93,7 +96,7 @@ PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vect
     if (step.norm() < 1e-12) break;
   }
   PlanarMotion out = FromParams(p);
-  const Eigen::VectorXd r = residuals(p);
+  const Residuals r = residuals(p);
   out.rms_px = focal_px * std::sqrt(r.squaredNorm() / m);
   return out;
 }

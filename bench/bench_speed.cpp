@@ -1,0 +1,435 @@
+// bench_speed: FrameTracker speed, optix mode against the thesis baseline, in one run (issue 8, issue 7 "Speed").
+//
+// For each image size it renders a simulator sequence into memory first (optix_sim: a thesis motion pattern at a
+// C-arm's speed, realistic disturbances, motion blur), then times, on exactly those frames and for both modes:
+//   - single thread: per frame Rectify (remap) into a reused buffer, TrackRectified, PoseAccumulator and the
+//     LoopCloser's per-frame Process on the tracker's output; per-stage milliseconds from TrackResult::timing;
+//   - pipelined on two threads: a rectify thread hands frames to a track thread (tracker + loop closer) through a
+//     ring of three buffers (offline: no frame is dropped, the rectify thread waits for a free buffer).
+// Frame-to-pose latency is remap + track (single thread: the processing time of the frame; pipelined: from the
+// start of its remap to its pose, queueing included). frames/s counts remap + track, not the loop closer, whose
+// time is listed separately. "CPU" columns use the thread CPU clock, which a loaded machine does not inflate.
+//
+// OpenCV threading: cv::setNumThreads(1) for every measurement. The pipeline's own two threads already occupy both
+// cores, OpenCV's pool would only oversubscribe them, and single-thread figures must really use one core.
+//
+// Usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes "1288x964 644x482"] [--pattern NAME]
+// Defaults: 90 frames per size, the thesis "oblique" pattern at 150 mm/s, 30 fps (about 2 minutes on 2 cores).
+#include "optix/frame_tracker.hpp"
+#include "optix/loop_closer.hpp"
+#include "optix/pose_accumulator.hpp"
+#include "optix/sim/disturbances.hpp"
+#include "optix/sim/floor_texture.hpp"
+#include "optix/sim/renderer.hpp"
+#include "optix/sim/trajectory.hpp"
+
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+using namespace optix;
+
+namespace {
+
+struct Args {
+  int frames = 90;
+  double speed_mm_s = 150.0;
+  double fps = 30.0;
+  std::vector<std::pair<int, int>> sizes = {{1288, 964}, {644, 482}};
+  std::string pattern = "oblique";
+};
+
+bool Parse(int argc, char** argv, Args* args) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "-h" || flag == "--help") return false;
+    if (i + 1 >= argc) {
+      std::cerr << "bench_speed: " << flag << " needs a value\n";
+      return false;
+    }
+    const std::string value = argv[++i];
+    if (flag == "--frames") {
+      args->frames = std::atoi(value.c_str());
+    } else if (flag == "--speed") {
+      args->speed_mm_s = std::atof(value.c_str());
+    } else if (flag == "--fps") {
+      args->fps = std::atof(value.c_str());
+    } else if (flag == "--pattern") {
+      args->pattern = value;
+    } else if (flag == "--sizes") {
+      args->sizes.clear();
+      std::istringstream in(value);
+      for (std::string word; in >> word;) {
+        int w = 0, h = 0;
+        if (std::sscanf(word.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 48) {
+          std::cerr << "bench_speed: --sizes wants WxH words, e.g. \"1288x964 644x482\"\n";
+          return false;
+        }
+        args->sizes.emplace_back(w, h);
+      }
+    } else {
+      std::cerr << "bench_speed: unknown flag " << flag << "\n";
+      return false;
+    }
+  }
+  if (args->frames < 10 || !(args->speed_mm_s > 0.0) || !(args->fps > 0.0) || args->sizes.empty()) {
+    std::cerr << "bench_speed: --frames must be >= 10, --speed and --fps positive, --sizes non-empty\n";
+    return false;
+  }
+  return true;
+}
+
+// The thesis camera (CM3-U3-13S2M, 2.8-8 mm lens, 170 mm above the floor), scaled to the image size.
+CameraCalibration ThesisCamera(int width, int height) {
+  CameraCalibration c;
+  c.image_width = width;
+  c.image_height = height;
+  const double sx = width / 1288.0, sy = height / 964.0;
+  c.camera_matrix << 722.473 * sx, 0.0, 666.673 * sx, 0.0, 724.568 * sy, 439.090 * sy, 0.0, 0.0, 1.0;
+  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
+  c.floor_distance_mm = 170.0;
+  return c;
+}
+
+std::string CpuModel() {
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("model name", 0) == 0) {
+      const std::size_t colon = line.find(':');
+      if (colon != std::string::npos) return line.substr(line.find_first_not_of(' ', colon + 1));
+    }
+  }
+  return "unknown CPU";
+}
+
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+double Seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+double Percentile(std::vector<double> values, double q) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const std::size_t i = std::min(values.size() - 1, static_cast<std::size_t>(q * (values.size() - 1) + 0.5));
+  return values[i];
+}
+
+struct Sequence {
+  CameraCalibration calibration;
+  std::vector<cv::Mat> frames;
+  std::vector<SE2> truth;  // base poses in the world
+  std::vector<TimestampNs> t_ns;
+};
+
+Sequence Render(const Args& args, int width, int height) {
+  const CameraCalibration nominal = ThesisCamera(width, height);
+  sim::TrajectoryOptions to;
+  if (!sim::ParseTrajectoryKind(args.pattern, &to.kind)) throw std::invalid_argument("unknown pattern " + args.pattern);
+  to.speed_mm_s = args.speed_mm_s;
+  to.acceleration_mm_s2 = 500.0;
+  to.yaw_rate_deg_s = 20.0;
+  to.length_mm = 600.0;
+  to.region_mm = 600.0;
+  to.rotation_deg = 30.0;
+  to.repetitions = 1;
+  to.dwell_s = 0.2;
+  to.events = false;
+  const sim::Trajectory trajectory = sim::MakeTrajectory(to);
+  std::vector<Eigen::Vector2d> path;
+  for (int k = 0; k < args.frames; ++k)
+    path.push_back((trajectory.PoseAt(k / args.fps) * nominal.T_base_cam).translation_mm());
+  sim::TextureOptions tex_options;
+  tex_options.kind = sim::TextureKind::kTerrazzo;
+  tex_options.seed = 11;
+  const auto texture = sim::MakeFloorTexture(tex_options);
+  // "realistic" of bench_drift: floor wave, static tilt (calibrated) and wobble (not), 3 ms motion blur, flicker,
+  // two specular hot spots, sensor noise.
+  sim::DisturbanceOptions dist_options;
+  dist_options.floor.wave_amplitude_mm = 0.8;
+  dist_options.tilt.static_tilt_deg = 0.7;
+  dist_options.tilt.wobble_amplitude_deg = 0.15;
+  dist_options.lighting.flicker_amplitude = 0.05;
+  dist_options.lighting.hot_spots = 2;
+  const double exposure_s = 0.003;
+  const sim::Disturbances disturbances(dist_options, nominal, path, *texture);
+  Sequence seq;
+  seq.calibration = disturbances.static_calibration();
+  sim::RenderOptions render;
+  render.threads = std::max(1u, std::thread::hardware_concurrency());
+  // Rendering is not what is measured: one spatial sample per pixel and two time samples keep the rendering of the
+  // whole run to about a minute on 2 cores (the texture, blur and disturbances are still there).
+  render.supersampling = 1;
+  render.max_time_samples = 2;
+  for (int k = 0; k < args.frames; ++k) {
+    const double t_s = k / args.fps;
+    const SE2 T_world_base = trajectory.PoseAt(t_s);
+    sim::RenderOptions frame_render = render;
+    disturbances.ApplyTo(k, t_s, &frame_render);
+    const SE2 start = trajectory.PoseAt(t_s - 0.5 * exposure_s) * seq.calibration.T_base_cam;
+    const SE2 end = trajectory.PoseAt(t_s + 0.5 * exposure_s) * seq.calibration.T_base_cam;
+    seq.frames.push_back(sim::RenderFrame(*texture, disturbances.CalibrationAt(T_world_base), start, end,
+                                          frame_render, 1000 + static_cast<std::uint64_t>(k)));
+    seq.truth.push_back(T_world_base);
+    seq.t_ns.push_back(static_cast<TimestampNs>(t_s * 1e9));
+  }
+  return seq;
+}
+
+struct RunStats {
+  // Sums over frames, ms.
+  double remap = 0, detect = 0, match = 0, fit = 0, photometric = 0, keyframe = 0, track = 0;
+  std::vector<double> loop_ms, latency_ms;
+  int frames = 0, direct = 0, lost = 0, keyframes = 0;
+  double wall_s = 0.0, cpu_s = 0.0;  // remap + track only (single thread); whole run (pipelined)
+  double final_error_mm = 0.0;
+};
+
+// Per-frame consumer shared by both runs: track one rectified frame, accumulate, loop closer.
+struct Consumer {
+  FrameTracker tracker;
+  PoseAccumulator accumulator;
+  LoopCloser closer;
+  Consumer(const CameraCalibration& calibration, TrackerMode mode, bool direct = true)
+      : tracker(calibration, [mode, direct] {
+          FrameTrackerOptions o;
+          o.mode = mode;
+          o.direct_tracking = direct;
+          return o;
+        }()),
+        accumulator([&] {
+          PoseAccumulatorOptions o;
+          o.T_base_cam = calibration.T_base_cam;
+          return o;
+        }()),
+        closer(calibration, LoopCloserOptions{}) {}
+
+  void Track(const cv::Mat& rectified, TimestampNs t_ns, RunStats* stats) {
+    const TrackResult r = tracker.TrackRectified(rectified, t_ns);
+    stats->detect += r.timing.detect_ms;
+    stats->match += r.timing.match_ms;
+    stats->fit += r.timing.fit_ms;
+    stats->photometric += r.timing.photometric_ms;
+    stats->keyframe += r.timing.keyframe_ms;
+    stats->track += r.timing.total_ms;
+    ++stats->frames;
+    if (r.timing.path == TrackPath::kDirect) ++stats->direct;
+    if (r.status == TrackStatus::kLost) ++stats->lost;
+    if (r.keyframe_changed) ++stats->keyframes;
+    if (stats->frames > 1) accumulator.AddCameraMotion(r.T_prev_cur);
+    const auto t0 = std::chrono::steady_clock::now();
+    closer.Process(tracker.current_features(), accumulator.T_world_base(), r.status, t_ns);
+    stats->loop_ms.push_back(1e3 * Seconds(t0, std::chrono::steady_clock::now()));
+  }
+
+  double FinalErrorMm(const Sequence& seq) const {
+    const SE2 truth = seq.truth.front().inverse() * seq.truth.back();
+    return (truth.inverse() * accumulator.T_world_base()).translation_mm().norm();
+  }
+};
+
+RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
+  Consumer consumer(seq.calibration, mode, direct);
+  RunStats stats;
+  cv::Mat rectified;
+  for (std::size_t k = 0; k < seq.frames.size(); ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = ThreadCpuSeconds();
+    consumer.tracker.Rectify(seq.frames[k], &rectified);
+    const auto t1 = std::chrono::steady_clock::now();
+    // The loop closer runs after the timed span (listed separately).
+    const TrackResult r = consumer.tracker.TrackRectified(rectified, seq.t_ns[k]);
+    const auto t2 = std::chrono::steady_clock::now();
+    const double c2 = ThreadCpuSeconds();
+    stats.remap += 1e3 * Seconds(t0, t1);
+    stats.detect += r.timing.detect_ms;
+    stats.match += r.timing.match_ms;
+    stats.fit += r.timing.fit_ms;
+    stats.photometric += r.timing.photometric_ms;
+    stats.keyframe += r.timing.keyframe_ms;
+    stats.track += 1e3 * Seconds(t1, t2);
+    stats.latency_ms.push_back(1e3 * Seconds(t0, t2));
+    stats.wall_s += Seconds(t0, t2);
+    stats.cpu_s += c2 - c0;
+    ++stats.frames;
+    if (r.timing.path == TrackPath::kDirect) ++stats.direct;
+    if (r.status == TrackStatus::kLost) ++stats.lost;
+    if (r.keyframe_changed) ++stats.keyframes;
+    if (k > 0) consumer.accumulator.AddCameraMotion(r.T_prev_cur);
+    const auto t3 = std::chrono::steady_clock::now();
+    consumer.closer.Process(consumer.tracker.current_features(), consumer.accumulator.T_world_base(), r.status,
+                            seq.t_ns[k]);
+    stats.loop_ms.push_back(1e3 * Seconds(t3, std::chrono::steady_clock::now()));
+  }
+  stats.final_error_mm = consumer.FinalErrorMm(seq);
+  return stats;
+}
+
+RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
+  Consumer consumer(seq.calibration, mode);
+  RunStats stats;
+  constexpr int kSlots = 3;
+  std::vector<cv::Mat> slots(kSlots);
+  std::vector<std::chrono::steady_clock::time_point> started(seq.frames.size());
+  std::mutex mutex;
+  std::condition_variable changed;
+  std::size_t produced = 0, consumed = 0;  // frames rectified / tracked
+  const int n = static_cast<int>(seq.frames.size());
+  const auto t_start = std::chrono::steady_clock::now();
+  double producer_cpu = 0.0;
+  std::thread producer([&] {
+    const double c0 = ThreadCpuSeconds();
+    for (int k = 0; k < n; ++k) {
+      {
+        std::unique_lock<std::mutex> lock(mutex);
+        changed.wait(lock, [&] { return produced - consumed < static_cast<std::size_t>(kSlots); });
+      }
+      started[static_cast<std::size_t>(k)] = std::chrono::steady_clock::now();
+      consumer.tracker.Rectify(seq.frames[static_cast<std::size_t>(k)], &slots[static_cast<std::size_t>(k % kSlots)]);
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        ++produced;
+      }
+      changed.notify_all();
+    }
+    producer_cpu = ThreadCpuSeconds() - c0;
+  });
+  const double c0 = ThreadCpuSeconds();
+  for (int k = 0; k < n; ++k) {
+    {
+      std::unique_lock<std::mutex> lock(mutex);
+      changed.wait(lock, [&] { return produced > static_cast<std::size_t>(k); });
+    }
+    consumer.Track(slots[static_cast<std::size_t>(k % kSlots)], seq.t_ns[static_cast<std::size_t>(k)], &stats);
+    stats.latency_ms.push_back(1e3 * Seconds(started[static_cast<std::size_t>(k)], std::chrono::steady_clock::now()));
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      ++consumed;
+    }
+    changed.notify_all();
+  }
+  const double consumer_cpu = ThreadCpuSeconds() - c0;
+  producer.join();
+  stats.wall_s = Seconds(t_start, std::chrono::steady_clock::now());
+  stats.cpu_s = std::max(producer_cpu, consumer_cpu);  // the busier stage bounds the throughput
+  stats.final_error_mm = consumer.FinalErrorMm(seq);
+  return stats;
+}
+
+double Mean(double sum, int n) { return n > 0 ? sum / n : 0.0; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  if (!Parse(argc, argv, &args)) {
+    std::cerr << "usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes \"1288x964 644x482\"] "
+                 "[--pattern NAME]\n";
+    return 2;
+  }
+  char date[64];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(date, sizeof(date), "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+  std::printf("# bench_speed: %s; %s, %u cores; %d frames per size, %s pattern at %.0f mm/s, %.0f fps, terrazzo, "
+              "realistic disturbances (1x supersampling); OpenCV threads 1 (cv::setNumThreads), Release\n\n",
+              date, CpuModel().c_str(), std::thread::hardware_concurrency(), args.frames, args.pattern.c_str(),
+              args.speed_mm_s, args.fps);
+  std::fflush(stdout);
+
+  struct Row {
+    std::string size;
+    TrackerMode mode;
+    RunStats single, pipelined;
+    RunStats every_frame;  // optix only: direct_tracking off (features + dense refinement on every frame)
+  };
+  std::vector<Row> rows;
+  for (const auto& [width, height] : args.sizes) {
+    const auto r0 = std::chrono::steady_clock::now();
+    const Sequence seq = Render(args, width, height);
+    std::fprintf(stderr, "bench_speed: rendered %dx%d in %.1f s\n", width, height,
+                 Seconds(r0, std::chrono::steady_clock::now()));
+    cv::setNumThreads(1);
+    for (TrackerMode mode : {TrackerMode::kOptix, TrackerMode::kThesis}) {
+      Row row;
+      row.size = std::to_string(width) + "x" + std::to_string(height);
+      row.mode = mode;
+      row.single = RunSingle(seq, mode);
+      row.pipelined = RunPipelined(seq, mode);
+      if (mode == TrackerMode::kOptix) row.every_frame = RunSingle(seq, mode, false);
+      rows.push_back(std::move(row));
+    }
+    cv::setNumThreads(-1);
+  }
+
+  std::printf("<!-- bench_speed -->\n");
+  std::printf("Per stage, single thread: mean ms per frame over all frames (a stage that runs on some frames only "
+              "is averaged over all); loop closure: LoopCloser::Process per frame. \"direct_tracking off\": the same "
+              "optix tracker running features and the dense refinement on every frame (the session-1 pipeline), for "
+              "speed and final error on the same frames.\n\n");
+  std::printf("| size | mode | direct frames | keyframes | lost | remap | detect | match | fit | photometric | "
+              "keyframe | track | loop closure median / p99 | final error mm |\n");
+  std::printf("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  for (const Row& row : rows) {
+    const RunStats& s = row.single;
+    std::printf("| %s | %s | %d %% | %d | %d | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f / %.2f | %.2f |\n",
+                row.size.c_str(), TrackerModeName(row.mode), s.frames ? 100 * s.direct / s.frames : 0, s.keyframes,
+                s.lost, Mean(s.remap, s.frames), Mean(s.detect, s.frames), Mean(s.match, s.frames),
+                Mean(s.fit, s.frames), Mean(s.photometric, s.frames), Mean(s.keyframe, s.frames),
+                Mean(s.track, s.frames), Percentile(s.loop_ms, 0.5), Percentile(s.loop_ms, 0.99),
+                s.final_error_mm);
+    const RunStats& e = row.every_frame;
+    if (row.mode == TrackerMode::kOptix && e.frames > 0)
+      std::printf("| %s | optix, direct_tracking off | %d %% | %d | %d | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | "
+                  "%.2f | %.2f / %.2f | %.2f |\n",
+                  row.size.c_str(), 100 * e.direct / e.frames, e.keyframes, e.lost, Mean(e.remap, e.frames),
+                  Mean(e.detect, e.frames), Mean(e.match, e.frames), Mean(e.fit, e.frames),
+                  Mean(e.photometric, e.frames), Mean(e.keyframe, e.frames), Mean(e.track, e.frames),
+                  Percentile(e.loop_ms, 0.5), Percentile(e.loop_ms, 0.99), e.final_error_mm);
+  }
+  std::printf("\nEnd to end (remap + track; decode and loop closure excluded): frames/s on one thread (wall clock "
+              "and thread CPU time) and pipelined on two threads (rectify thread -> track thread, which also runs "
+              "the loop closer; CPU: the busier thread), frame-to-pose latency, and optix / thesis frames/s.\n\n");
+  std::printf("| size | mode | frames/s 1 thread | frames/s 1 thread CPU | frames/s 2 threads | frames/s 2 threads "
+              "CPU | latency median ms | latency p99 ms | pipelined latency median ms | optix / thesis 1 thread | "
+              "optix / thesis 2 threads |\n");
+  std::printf("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  for (const Row& row : rows) {
+    const RunStats& s = row.single;
+    const RunStats& p = row.pipelined;
+    const double fps = s.frames / s.wall_s, fps_cpu = s.frames / s.cpu_s;
+    const double pfps = p.frames / p.wall_s, pfps_cpu = p.frames / p.cpu_s;
+    std::string ratio1 = "", ratio2 = "";
+    if (row.mode == TrackerMode::kOptix) {
+      for (const Row& other : rows) {
+        if (other.size != row.size || other.mode != TrackerMode::kThesis) continue;
+        char b1[64], b2[64];
+        std::snprintf(b1, sizeof(b1), "%.1fx (CPU %.1fx)", fps / (other.single.frames / other.single.wall_s),
+                      fps_cpu / (other.single.frames / other.single.cpu_s));
+        std::snprintf(b2, sizeof(b2), "%.1fx (CPU %.1fx)", pfps / (other.pipelined.frames / other.pipelined.wall_s),
+                      pfps_cpu / (other.pipelined.frames / other.pipelined.cpu_s));
+        ratio1 = b1;
+        ratio2 = b2;
+      }
+    }
+    std::printf("| %s | %s | %.1f | %.1f | %.1f | %.1f | %.2f | %.2f | %.2f | %s | %s |\n", row.size.c_str(),
+                TrackerModeName(row.mode), fps, fps_cpu, pfps, pfps_cpu, Percentile(s.latency_ms, 0.5),
+                Percentile(s.latency_ms, 0.99), Percentile(p.latency_ms, 0.5), ratio1.c_str(), ratio2.c_str());
+  }
+  return 0;
+}

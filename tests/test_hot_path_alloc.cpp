@@ -1,0 +1,216 @@
+// The tracking hot path does not allocate: after a warm-up, steady-state frames of the optix FrameTracker
+// (Rectify into a reused buffer + TrackRectified, direct frames) perform no heap allocation (issue 8).
+//
+// Counting. This executable replaces the global operator new / delete and, on glibc without a sanitizer, the C
+// allocation functions (malloc, calloc, realloc, posix_memalign, aligned_alloc, memalign), which glibc supports for
+// replacement; they count while counting is on and forward to glibc. So cv::Mat buffers (cv::fastMalloc ->
+// posix_memalign) are seen as well as C++ containers.
+//
+// Scope, exactly:
+//   - TrackRectified on a direct frame (TrackTiming::path == kDirect): 0 allocations.
+//   - Rectify (cv::remap into the reused buffer): OpenCV's remap allocates its block scratch buffers inside every
+//     call (imgwarp.cpp RemapInvoker: _bxy, _bma and, for the float maps the tracker uses, the converted map
+//     blocks); measured with OpenCV 4.6: 6 allocations per frame, the same on every frame. The test checks that
+//     exact, constant bound (<= 6 and no growth); it is OpenCV's, not ours.
+//   - Frames that run features (keyframe switch, recovery, the periodic check, feature_check_interval) allocate
+//     (ORB, matching, RANSAC, a new template) and are not counted: this test disables the periodic check and keeps
+//     the motion within one keyframe, and asserts that every counted frame was direct.
+// OpenCV's own thread pool is off (cv::setNumThreads(1)): with it, every cv::parallel_for_ allocates a job.
+#include "optix/frame_tracker.hpp"
+#include "optix/sim/floor_texture.hpp"
+#include "optix/sim/renderer.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+namespace {
+
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+
+inline void CountOne() {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+}
+
+// Allocations made by fn.
+template <class Fn>
+long CountAllocations(Fn&& fn) {
+  g_allocations = 0;
+  g_counting = true;
+  fn();
+  g_counting = false;
+  return g_allocations.load();
+}
+
+}  // namespace
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(__SANITIZE_MEMORY__)
+#define OPTIX_TEST_SANITIZER 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define OPTIX_TEST_SANITIZER 1
+#endif
+#endif
+
+#if defined(__GLIBC__) && !defined(OPTIX_TEST_SANITIZER)
+#define OPTIX_COUNT_MALLOC 1
+extern "C" {
+void* __libc_malloc(std::size_t size);
+void* __libc_calloc(std::size_t count, std::size_t size);
+void* __libc_realloc(void* p, std::size_t size);
+void* __libc_memalign(std::size_t alignment, std::size_t size);
+void __libc_free(void* p);
+
+void* malloc(std::size_t size) noexcept {
+  CountOne();
+  return __libc_malloc(size);
+}
+void* calloc(std::size_t count, std::size_t size) noexcept {
+  CountOne();
+  return __libc_calloc(count, size);
+}
+void* realloc(void* p, std::size_t size) noexcept {
+  CountOne();
+  return __libc_realloc(p, size);
+}
+void free(void* p) noexcept { __libc_free(p); }
+int posix_memalign(void** out, std::size_t alignment, std::size_t size) noexcept {
+  CountOne();
+  void* p = __libc_memalign(alignment, size);
+  if (p == nullptr) return ENOMEM;
+  *out = p;
+  return 0;
+}
+void* aligned_alloc(std::size_t alignment, std::size_t size) noexcept {
+  CountOne();
+  return __libc_memalign(alignment, size);
+}
+void* memalign(std::size_t alignment, std::size_t size) noexcept {
+  CountOne();
+  return __libc_memalign(alignment, size);
+}
+}
+#endif
+
+// Global operator new / delete (counted also where the C functions are not replaced).
+void* operator new(std::size_t size) {
+  CountOne();
+  void* p = std::malloc(size ? size : 1);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void* operator new[](std::size_t size) {
+  CountOne();
+  void* p = std::malloc(size ? size : 1);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace optix;
+
+namespace {
+
+// The thesis camera at half resolution (as tests/test_frame_tracker.cpp), mounted with a 0.7 deg tilt.
+CameraCalibration TestCamera() {
+  CameraCalibration c;
+  c.image_width = 644;
+  c.image_height = 482;
+  c.camera_matrix << 361.2, 0.0, 333.3, 0.0, 362.3, 219.5, 0.0, 0.0, 1.0;
+  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
+  c.floor_distance_mm = 170.0;
+  const double t = DegToRad(0.7);
+  c.floor_normal_cam = Eigen::Vector3d(std::sin(t) * 0.6, std::sin(t) * 0.8, std::cos(t)).normalized();
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("The allocation counter sees C++ and OpenCV allocations", "[hot_path][alloc]") {
+  // The counter can fail the test below: a container and a cv::Mat made inside the counted span are seen.
+  CHECK(CountAllocations([] {
+          std::vector<int> v(100, 1);
+          REQUIRE(v.size() == 100);
+        }) >= 1);
+#ifdef OPTIX_COUNT_MALLOC
+  CHECK(CountAllocations([] {
+          cv::Mat m(64, 64, CV_8UC1, cv::Scalar(3));
+          REQUIRE(m.at<unsigned char>(1, 1) == 3);
+        }) >= 1);
+  // A frame rectified into a fresh image (instead of a reused buffer) allocates.
+  FrameTracker tracker(TestCamera(), FrameTrackerOptions{});
+  const cv::Mat raw(482, 644, CV_8UC1, cv::Scalar(100));
+  cv::Mat reused;
+  tracker.Rectify(raw, &reused);
+  const long reused_count = CountAllocations([&] { tracker.Rectify(raw, &reused); });
+  const long fresh_count = CountAllocations([&] {
+    cv::Mat fresh;
+    tracker.Rectify(raw, &fresh);
+  });
+  CHECK(fresh_count > reused_count);
+#endif
+}
+
+TEST_CASE("Steady-state direct frames of the optix tracker allocate nothing", "[hot_path][alloc]") {
+  cv::setNumThreads(1);
+  const CameraCalibration calib = TestCamera();
+  FrameTrackerOptions options;
+  options.feature_check_interval = 0;  // no periodic feature frame inside the counted span (see the file comment)
+  FrameTracker tracker(calib, options);
+  sim::TextureOptions texture_options;
+  texture_options.kind = sim::TextureKind::kTerrazzo;
+  texture_options.seed = 4;
+  const auto texture = sim::MakeFloorTexture(texture_options);
+  sim::RenderOptions render;
+  render.max_time_samples = 1;
+  render.supersampling = 1;  // keeps the test fast; what is counted does not depend on it
+  // 1.5 mm and 0.1 deg a frame (45 mm/s at 30 fps): 26 frames stay well inside one keyframe (~80 mm).
+  const SE2 step(0.4, 1.5, DegToRad(0.1));
+  constexpr int kWarmup = 8, kCounted = 18;
+  std::vector<cv::Mat> frames;
+  SE2 T_world_cam(100.0, -50.0, 0.4);
+  for (int k = 0; k < kWarmup + kCounted; ++k) {
+    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
+    T_world_cam = T_world_cam * step;
+  }
+  cv::Mat rectified;
+  auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
+  for (int k = 0; k < kWarmup; ++k) {
+    tracker.Rectify(frames[static_cast<std::size_t>(k)], &rectified);
+    REQUIRE(tracker.TrackRectified(rectified, t_ns(k)).status != TrackStatus::kLost);
+  }
+  long track_allocations = 0, max_rectify_allocations = 0, min_rectify_allocations = 1 << 30;
+  int direct = 0;
+  for (int k = kWarmup; k < kWarmup + kCounted; ++k) {
+    const long rectify_count = CountAllocations([&] { tracker.Rectify(frames[static_cast<std::size_t>(k)], &rectified); });
+    max_rectify_allocations = std::max(max_rectify_allocations, rectify_count);
+    min_rectify_allocations = std::min(min_rectify_allocations, rectify_count);
+    TrackPath path = TrackPath::kNone;
+    TrackStatus status = TrackStatus::kLost;
+    track_allocations += CountAllocations([&] {
+      const TrackResult r = tracker.TrackRectified(rectified, t_ns(k));
+      path = r.timing.path;
+      status = r.status;
+    });
+    INFO("frame " << k << ": " << TrackPathName(path) << " " << TrackStatusName(status));
+    CHECK(status == TrackStatus::kOk);
+    if (path == TrackPath::kDirect) ++direct;
+  }
+  CHECK(direct == kCounted);
+  CHECK(track_allocations == 0);
+  CHECK(max_rectify_allocations <= 6);
+  CHECK(max_rectify_allocations == min_rectify_allocations);
+  cv::setNumThreads(-1);
+}
