@@ -424,6 +424,11 @@ TEST_CASE("A matrix header that disagrees with its data is refused before OpenCV
   CHECK_THROWS_WITH(optix::LoadCalibrationFile(fuzz_input),
                     Catch::StartsWith(fuzz_input + ": key 'distortion_coefficients': ") &&
                         Catch::Contains("'rows' and 'cols' must be integers"));
+  // Fuzz finding: OpenCV's YAML parser let a standard (non-cv::Exception) exception escape on this input.
+  const std::string fuzz_parser =
+      std::string(OPTIX_TESTDATA_DIR) + "/../tests/fuzz/corpus/calibration/parser_standard_exception.yaml";
+  CHECK_THROWS_AS(optix::LoadCalibrationFile(fuzz_parser), CalibrationError);
+  CHECK_THROWS_WITH(optix::LoadCalibrationFile(fuzz_parser), Catch::StartsWith(fuzz_parser + ": "));
   TempDir dir;
   const std::string path = dir.File("bad.yaml");
   struct Case {

@@ -57,6 +57,8 @@ class StorageReader {
       storage_.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
     } catch (const cv::Exception& e) {
       throw CalibrationError(path + ": not a valid OpenCV FileStorage file: " + OpenCvMessage(e));
+    } catch (const std::exception& e) {  // OpenCV's parser also lets standard exceptions through (fuzz finding)
+      throw CalibrationError(path + ": not a valid OpenCV FileStorage file: " + FirstLine(e.what()));
     }
     if (!storage_.isOpened()) throw CalibrationError(path + ": not a valid OpenCV FileStorage file");
     if (!storage_.root().isMap()) throw CalibrationError(path + ": top level is not a map of keys");
@@ -108,6 +110,8 @@ class StorageReader {
       node >> mat;
     } catch (const cv::Exception& e) {
       KeyError(path_, key, "malformed matrix: " + OpenCvMessage(e));
+    } catch (const std::exception& e) {
+      KeyError(path_, key, "malformed matrix: " + FirstLine(e.what()));
     }
     if (mat.empty() && (node["rows"].empty() || static_cast<int>(node["rows"]) != 0)) {
       KeyError(path_, key, "malformed matrix");
