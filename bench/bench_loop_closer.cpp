@@ -26,6 +26,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -33,6 +34,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <thread>
 #include <time.h>
 #include <vector>
 
@@ -203,33 +205,49 @@ FrameFeatures ProceduralView(const SE2& T_world_cam, std::uint64_t view_seed, do
 
 struct LoopRun {
   std::size_t keyframes = 0, map_bytes = 0;
-  double closing_frame_ms = 0.0, ordinary_median_ms = 0.0, insertion_median_ms = 0.0;
+  double ordinary_median_ms = 0.0, insertion_median_ms = 0.0;
+  double closing_frame_ms = 0.0;   // thread CPU of the frame that closed the loop (solve started or run there)
+  double applied_frame_ms = 0.0;   // wall time of the frame that applied the solve (includes any wait for it)
   bool optimized = false;
   double error_after_mm = 0.0;
 };
 
 // A square loop of about n keyframes 21 mm apart; the odometry has a 0.02 % scale error and a yaw drift that puts
 // the return about 5 mm off (whatever the loop size), so the closing frame must correct it with a graph solve.
-LoopRun RunSquareLoop(int n) {
+// Frames after the closing one are paced at 30 fps (as a camera delivers them), so a solve on the worker thread
+// has the time it would have.
+LoopRun RunSquareLoop(int n, int graph_apply_delay_frames) {
   const CameraCalibration calibration = test::TestCalibration();
-  LoopCloser closer(calibration, LoopCloserOptions());
+  LoopCloserOptions options;
+  options.graph_apply_delay_frames = graph_apply_delay_frames;
+  LoopCloser closer(calibration, options);
   const double step = 21.0;
   const int side = std::max(4, n / 4);
-  const int total = 4 * side + 12;
+  const int total = 4 * side + 12 + graph_apply_delay_frames + 5;
+  bool closed = false;
   const double yaw_drift_rad = 5.0 / (side * step) / (4.0 * side);
   SE2 truth, odom;
   LoopRun run;
+  auto paced = std::chrono::steady_clock::now();
   std::vector<double> ordinary, insertion;
   for (int k = 0; k < total; ++k) {
     const SE2 T_world_cam = truth * calibration.T_base_cam;
     const FrameFeatures view = ProceduralView(T_world_cam, 7000 + static_cast<std::uint64_t>(k));
     const std::size_t map_before = closer.map().size();
+    if (closed) std::this_thread::sleep_until(paced);
+    paced = std::chrono::steady_clock::now() + std::chrono::microseconds(33333);
+    const auto wall_start = std::chrono::steady_clock::now();
     const double start = ThreadCpuMs();
     const LoopCloserResult r = closer.Process(view, odom, TrackStatus::kOk, static_cast<TimestampNs>(k) * 33333333LL);
     const double ms = ThreadCpuMs() - start;
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall_start).count();
+    if (r.loop_closed && k >= 4 * side && !closed) {
+      closed = true;
+      run.closing_frame_ms = ms;
+    }
     if (r.graph_optimized) {
       run.optimized = true;
-      run.closing_frame_ms = ms;
+      run.applied_frame_ms = wall_ms;
       run.error_after_mm = (r.T_world_base.translation_mm() - truth.translation_mm()).norm();
     } else if (closer.map().size() > map_before) {
       insertion.push_back(ms);
@@ -340,15 +358,22 @@ int main(int argc, char** argv) {
   std::printf("<!-- bench_loop -->\n");
   std::printf("Pose-graph loop closure against map size (procedural floor, square loop, 640x480 test camera), thread "
               "CPU ms\n\n");
+  std::printf("graph_apply_delay_frames 0 is the solve in the closing frame (as before); 15 (the default) is the solve on "
+              "the worker thread, applied 15 frames later (frames after the closure paced at 30 fps; the applying "
+              "frame's wall time includes any wait for the solve).\n\n");
   std::printf("| keyframes | map MiB | bytes per keyframe | ordinary frame median | keyframe insertion median | "
-              "closing frame (graph solve) | solved | pose error after mm |\n|---:|---:|---:|---:|---:|---:|---|---:|\n");
+              "graph_apply_delay_frames | closing frame CPU ms | applying frame wall ms | solved | pose error after mm |\n"
+              "|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
   for (int n : {100, 1000, 10000}) {
     if (n > max_keyframes) break;
-    const LoopRun run = RunSquareLoop(n);
-    std::printf("| %zu | %.1f | %.0f | %.3f | %.3f | %.2f | %s | %.3f |\n", run.keyframes, run.map_bytes / 1048576.0,
-                run.keyframes ? static_cast<double>(run.map_bytes) / run.keyframes : 0.0, run.ordinary_median_ms,
-                run.insertion_median_ms, run.closing_frame_ms, run.optimized ? "yes" : "no", run.error_after_mm);
-    std::fflush(stdout);
+    for (int delay : {0, 15}) {
+      const LoopRun run = RunSquareLoop(n, delay);
+      std::printf("| %zu | %.1f | %.0f | %.3f | %.3f | %d | %.2f | %.2f | %s | %.3f |\n", run.keyframes,
+                  run.map_bytes / 1048576.0, run.keyframes ? static_cast<double>(run.map_bytes) / run.keyframes : 0.0,
+                  run.ordinary_median_ms, run.insertion_median_ms, delay, run.closing_frame_ms, run.applied_frame_ms,
+                  run.optimized ? "yes" : "no", run.error_after_mm);
+      std::fflush(stdout);
+    }
   }
 
   std::printf("\n<!-- bench_loop -->\n");

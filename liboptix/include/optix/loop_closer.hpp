@@ -100,7 +100,7 @@ struct LoopCloserOptions {
   /// Memory bound of the map (>= 0; 0: none). When the map holds this many keyframes, no more are added: floor
   /// already mapped keeps relocalizing and closing loops, new floor is tracked relatively only. About 14 kB per
   /// keyframe (KeyframeMap::MemoryBytes): the default keeps the map under about 180 MB (docs/reliability.md).
-  int max_keyframes = 12000;
+  int max_keyframes = 11000;
   KeyframeMapOptions map;
 
   // ---- Loop closure and pose graph ----
