@@ -364,7 +364,7 @@ TEST_CASE("Aravis: an unknown camera is a clear error", "[frame_source][aravis][
   CHECK(error.find("aravis camera NoSuchCamera_42") != std::string::npos);
 }
 
-TEST_CASE("Aravis fake camera: Mono16, RGB8 and Bayer frames arrive as 8-bit grey; other formats are refused",
+TEST_CASE("Aravis fake camera: Mono16, RGB8 and Bayer frames arrive as 8-bit grey, other formats are refused",
           "[frame_source][aravis][errors]") {
   if (!AravisSupported()) {
     WARN("built without Aravis");
