@@ -10,6 +10,14 @@
 
 namespace optix {
 
+namespace {
+// Grid cell (cx, cy) -> one 64-bit key. Packed as unsigned: left-shifting a negative signed value is undefined.
+std::int64_t PackCell(std::int64_t cx, std::int64_t cy) {
+  const std::uint64_t key = (static_cast<std::uint64_t>(cx) << 32) ^ (static_cast<std::uint64_t>(cy) & 0xffffffffULL);
+  return static_cast<std::int64_t>(key);
+}
+}  // namespace
+
 void CompactFeatures(const FrameFeatures& features, int max_features, std::vector<Eigen::Vector2f>* points_cam_mm,
                      cv::Mat* descriptors) {
   const int n = static_cast<int>(features.points_cam_mm.size());
@@ -108,7 +116,7 @@ KeyframeMap::KeyframeMap(const KeyframeMapOptions& options, const SE2& T_base_ca
 std::int64_t KeyframeMap::CellKey(const Eigen::Vector2d& position_mm) const {
   const std::int64_t cx = static_cast<std::int64_t>(std::floor(position_mm.x() / options_.grid_cell_mm));
   const std::int64_t cy = static_cast<std::int64_t>(std::floor(position_mm.y() / options_.grid_cell_mm));
-  return (cx << 32) ^ (cy & 0xffffffffLL);
+  return PackCell(cx, cy);
 }
 
 std::uint32_t KeyframeMap::HashKey(const std::uint8_t* descriptor, int table) const {
@@ -184,7 +192,7 @@ std::vector<KeyframeCandidate> KeyframeMap::QueryNear(const Eigen::Vector2d& cam
   if ((x1 - x0 + 1) * (y1 - y0 + 1) > 1000000) return result;  // absurd radius: caller should use appearance
   for (std::int64_t cx = x0; cx <= x1; ++cx) {
     for (std::int64_t cy = y0; cy <= y1; ++cy) {
-      auto it = grid_.find((cx << 32) ^ (cy & 0xffffffffLL));
+      auto it = grid_.find(PackCell(cx, cy));
       if (it == grid_.end()) continue;
       for (int index : it->second) {
         const double d = (CameraPosition(keyframes_[index]) - camera_position_world_mm).norm();
