@@ -21,6 +21,7 @@
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt).
 // Defaults keep the run to a few minutes on a laptop core: 644x482, 8 fps, 60 mm/s, 400 mm paths.
 // The table starts with a line <!-- bench_drift --> so a results script can splice it into docs.
+#include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/disturbances.hpp"
 #include "optix/sim/floor_texture.hpp"
@@ -129,17 +130,6 @@ bool Parse(int argc, char** argv, Args* args) {
   return true;
 }
 
-// The thesis camera (CM3-U3-13S2M, 2.8-8 mm lens, 170 mm above the floor), scaled to the image size.
-CameraCalibration ThesisCamera(int width, int height) {
-  CameraCalibration c;
-  c.image_width = width;
-  c.image_height = height;
-  const double sx = width / 1288.0, sy = height / 964.0;
-  c.camera_matrix << 722.473 * sx, 0.0, 666.673 * sx, 0.0, 724.568 * sy, 439.090 * sy, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
 
 SE2 CameraPose(const SE2& T_world_base, const CameraCalibration& calib) { return T_world_base * calib.T_base_cam; }
 
@@ -161,7 +151,7 @@ int main(int argc, char** argv) {
                  "                   [--variants \"anchored tilt-on\"]\n";
     return 2;
   }
-  const CameraCalibration nominal = ThesisCamera(args.width, args.height);
+  const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::MildBarrelDistortion());
   std::printf("# bench_drift: %dx%d, %.1f fps, %.0f mm/s, %.0f mm paths, estimate_tilt %s, floor window %.0f mm\n",
               args.width, args.height, args.fps, args.speed_mm_s, args.length_mm, args.estimate_tilt ? "on" : "off",
               args.floor_window_mm);

@@ -26,6 +26,7 @@
 //                       [--brisk-cap N] [--supersampling N] [--threads N] [--seed S]
 // Prints a markdown table after the line "<!-- bench_features -->" (for bench/update_results.sh). Exit codes:
 // 0 done, 2 bad arguments.
+#include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/pose_accumulator.hpp"
 #include "optix/sim/disturbances.hpp"
@@ -163,18 +164,6 @@ bool Parse(int argc, char** argv, Args* args) {
   return true;
 }
 
-// The thesis camera (section 2.2.3.1: K and D as printed for 1288 x 964) 170 mm above the floor, K scaled to the
-// image size (same lens on a sensor of another resolution).
-CameraCalibration ThesisCamera(int width, int height) {
-  CameraCalibration c;
-  c.image_width = width;
-  c.image_height = height;
-  const double sx = width / 1288.0, sy = height / 964.0;
-  c.camera_matrix << 722.473 * sx, 0.0, 666.673 * sx, 0.0, 724.568 * sy, 439.090 * sy, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.385, 0.227, 0.00110, -0.000491, -0.0848};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
 
 double ThreadCpuMs() {
   timespec ts{};
@@ -233,7 +222,7 @@ bool RenderSequence(const Args& args, const std::string& pattern, const std::str
   }
   const sim::Trajectory trajectory = sim::MakeTrajectory(to);
   const auto texture = sim::MakeFloorTexture(tex_options);
-  const CameraCalibration nominal = ThesisCamera(args.width, args.height);
+  const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::ThesisDistortion());
   const int num_frames = static_cast<int>(trajectory.duration_s() * args.fps) + 1;
   std::vector<Eigen::Vector2d> path;
   for (int k = 0; k < num_frames; ++k)

@@ -15,6 +15,7 @@
 //
 // Usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes "1288x964 644x482"] [--pattern NAME]
 // Defaults: 90 frames per size, the thesis "oblique" pattern at 150 mm/s, 30 fps (about 2 minutes on 2 cores).
+#include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/loop_closer.hpp"
 #include "optix/pose_accumulator.hpp"
@@ -91,17 +92,6 @@ bool Parse(int argc, char** argv, Args* args) {
   return true;
 }
 
-// The thesis camera (CM3-U3-13S2M, 2.8-8 mm lens, 170 mm above the floor), scaled to the image size.
-CameraCalibration ThesisCamera(int width, int height) {
-  CameraCalibration c;
-  c.image_width = width;
-  c.image_height = height;
-  const double sx = width / 1288.0, sy = height / 964.0;
-  c.camera_matrix << 722.473 * sx, 0.0, 666.673 * sx, 0.0, 724.568 * sy, 439.090 * sy, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
 
 std::string CpuModel() {
   std::ifstream in("/proc/cpuinfo");
@@ -139,7 +129,7 @@ struct Sequence {
 };
 
 Sequence Render(const Args& args, int width, int height) {
-  const CameraCalibration nominal = ThesisCamera(width, height);
+  const CameraCalibration nominal = bench::ThesisCamera(width, height, bench::MildBarrelDistortion());
   sim::TrajectoryOptions to;
   if (!sim::ParseTrajectoryKind(args.pattern, &to.kind)) throw std::invalid_argument("unknown pattern " + args.pattern);
   to.speed_mm_s = args.speed_mm_s;
