@@ -12,6 +12,8 @@
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
 
+#include "text_test_util.hpp"
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -45,12 +47,8 @@ const std::string kTrackExe = OPTIX_TRACK_EXE;
 const std::string kTestCameraExe = OPTIX_TEST_GIGE_CAMERA_EXE;
 const std::string kStockCameraExe = OPTIX_ARV_FAKE_GV_CAMERA;  // empty when aravis-tools is not installed
 
-std::string Slurp(const std::string& path) {
-  std::ifstream file(path);
-  std::stringstream text;
-  text << file.rdbuf();
-  return text.str();
-}
+using optix::testing::ParseCsv;
+using optix::testing::Slurp;
 
 struct Workspace {
   Workspace() : dir(fs::temp_directory_path() / ("optix_gige_" + std::to_string(::getpid()))) {
@@ -222,21 +220,6 @@ bool CameraAnswers(const std::string& device_id, std::chrono::milliseconds timeo
         return ok;
       },
       timeout);
-}
-
-std::vector<std::vector<std::string>> ParseCsv(const std::string& text) {
-  std::vector<std::vector<std::string>> rows;
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::string cell;
-    std::istringstream fields(line);
-    while (std::getline(fields, cell, ',')) cells.push_back(cell);
-    if (!line.empty() && line.back() == ',') cells.push_back("");
-    rows.push_back(cells);
-  }
-  return rows;
 }
 
 std::size_t RowCount(const std::string& csv_path) {

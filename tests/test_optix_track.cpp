@@ -5,6 +5,8 @@
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
 
+#include "text_test_util.hpp"
+
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -85,12 +87,8 @@ struct Run {
   std::string out, err;
 };
 
-std::string Slurp(const std::string& path) {
-  std::ifstream file(path);
-  std::stringstream text;
-  text << file.rdbuf();
-  return text.str();
-}
+using optix::testing::ParseCsv;
+using optix::testing::Slurp;
 
 // Runs optix-track with args (a shell fragment), stdout and stderr captured.
 Run Track(const std::string& args, const std::string& stdin_text = std::string()) {
@@ -108,21 +106,6 @@ Run Track(const std::string& args, const std::string& stdin_text = std::string()
   run.out = Slurp(out);
   run.err = Slurp(err);
   return run;
-}
-
-std::vector<std::vector<std::string>> ParseCsv(const std::string& text) {
-  std::vector<std::vector<std::string>> rows;
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::string cell;
-    std::istringstream fields(line);
-    while (std::getline(fields, cell, ',')) cells.push_back(cell);
-    if (!line.empty() && line.back() == ',') cells.push_back("");
-    rows.push_back(cells);
-  }
-  return rows;
 }
 
 std::string Calib() { return "--calib " + Data().path("calib.yaml"); }
