@@ -300,10 +300,14 @@ TEST_CASE("LoopCloser: persistence and a restart that relocalizes over a saved p
 TEST_CASE("LoopCloser: loop closure corrects the trajectory and later saved positions", "[loop_closer]") {
   const CameraCalibration calibration = Calibration();
   test::SyntheticFloor floor(27, 800.0);
-  // The solve on the calling thread (0) and on the worker thread, applied 15 frames later (the default).
+  // The solve on the calling thread (delay 0); on the worker thread, applied exactly 15 frames later (max wait 0:
+  // that frame waits for it, no timing dependence); and applied by the first frame from the 15th that finds it
+  // finished (the default policy, here with a maximum wait of 1 frame so the test knows where it ends).
   LoopCloserOptions options;
-  options.graph_apply_delay_frames = GENERATE(0, 15);
-  INFO("graph_apply_delay_frames " << options.graph_apply_delay_frames);
+  const auto [delay, max_wait] = GENERATE(std::make_pair(0, 0), std::make_pair(15, 0), std::make_pair(15, 1));
+  options.graph_apply_delay_frames = delay;
+  options.graph_apply_max_wait_frames = max_wait;
+  INFO("graph_apply_delay_frames " << delay << ", graph_apply_max_wait_frames " << max_wait);
   LoopCloser closer(calibration, options);
   Drive drive(floor, &closer, calibration);
   drive.scale_error = 0.003;
@@ -323,9 +327,20 @@ TEST_CASE("LoopCloser: loop closure corrects the trajectory and later saved posi
   const SE2 saved_before = closer.FindPosition("far corner")->T_world_base;
   const double saved_error_before = PositionError(saved_before, saved_truth);
   // Drive on along the first side: the loop closes on the old keyframes.
-  bool closed = false, optimized = false;
+  bool closed = false, optimized = false, started = false;
   auto watch = [&](const LoopCloserResult& r, const SE2&) {
     closed |= r.loop_closed;
+    if (r.graph_solve_started && !started) {
+      started = true;
+      CHECK(r.loop_closed);
+      CHECK(r.graph_optimized == (delay == 0));  // delay 0: solved and applied in the closing frame
+    }
+    if (r.graph_optimized && !optimized) {
+      CHECK(started);
+      CHECK(r.graph_solve_frames >= delay);
+      CHECK(r.graph_solve_frames <= delay + max_wait);
+      CHECK(r.graph_solve_ms >= 0.0);
+    }
     optimized |= r.graph_optimized;
   };
   drive.Line(&truth, Eigen::Vector2d(0.0, 200.0), 10.0, watch);
@@ -359,6 +374,10 @@ TEST_CASE("LoopCloser: misuse and options", "[loop_closer]") {
   options = LoopCloserOptions();
   options.min_inliers = 2;
   CHECK_FALSE(options.IsValid(&error));
+  options = LoopCloserOptions();
+  options.graph_apply_max_wait_frames = -1;
+  CHECK_FALSE(options.IsValid(&error));
+  CHECK(error.find("graph_apply_max_wait_frames") != std::string::npos);
 
   LoopCloser closer(calibration, LoopCloserOptions());
   CHECK_THROWS_AS(closer.SavePosition("x"), std::logic_error);  // no frame yet

@@ -21,25 +21,36 @@ struct Verification {
 };
 
 // A pose-graph solve running on a worker thread: input copied at launch, result applied between frames.
+struct GraphSolution {
+  bool usable = false;
+  std::unordered_map<int, SE2> poses;  // optimized node poses (when usable)
+  double solve_ms = 0.0;               // PoseGraphSummary::solve_time_ms
+};
+
 struct GraphJob {
-  std::future<std::pair<bool, std::unordered_map<int, SE2>>> result;  // usable, optimized node poses
-  long apply_at_frame = 0;  // applied by the first Process() of this frame count or later (waiting if needed)
+  std::future<GraphSolution> result;
+  long started_at_frame = 0;
+  long apply_at_frame = 0;  // applied by the first Process() of this frame count or later that finds it finished
+  long wait_at_frame = 0;   // ... and by this frame at the latest (waiting for it)
+  SE2 T_newworld_solveworld;  // a Rezero() while the solve ran: maps its (old) world frame into the current one
 };
 
 // Solves a copy of the graph (no shared state: safe on any thread).
-std::pair<bool, std::unordered_map<int, SE2>> SolveGraph(std::vector<std::pair<int, SE2>> nodes, int fixed_id,
-                                                         std::vector<PoseGraphEdge> edges, PoseGraphOptions options) {
+GraphSolution SolveGraph(std::vector<std::pair<int, SE2>> nodes, int fixed_id, std::vector<PoseGraphEdge> edges,
+                         PoseGraphOptions options) {
   PoseGraph graph;
   for (const auto& [id, pose] : nodes) graph.AddNode(id, pose);
   graph.SetFixed(fixed_id);
   for (const PoseGraphEdge& e : edges) graph.AddEdge(e);
   const PoseGraphSummary summary = graph.Optimize(options);
-  std::unordered_map<int, SE2> poses;
+  GraphSolution solution;
+  solution.usable = summary.usable;
+  solution.solve_ms = summary.solve_time_ms;
   if (summary.usable) {
-    poses.reserve(nodes.size());
-    for (const auto& node : nodes) poses.emplace(node.first, graph.node(node.first));
+    solution.poses.reserve(nodes.size());
+    for (const auto& node : nodes) solution.poses.emplace(node.first, graph.node(node.first));
   }
-  return {summary.usable, std::move(poses)};
+  return solution;
 }
 
 double TranslationDistance(const SE2& a, const SE2& b) { return (a.translation_mm() - b.translation_mm()).norm(); }
@@ -90,6 +101,7 @@ bool LoopCloserOptions::IsValid(std::string* error) const {
     return fail("sigmas must be finite (minimum and loop sigmas > 0, slopes >= 0)");
   if (!pose_graph.IsValid(&sub)) return fail("pose_graph: " + sub);
   if (graph_apply_delay_frames < 0) return fail("graph_apply_delay_frames must be >= 0");
+  if (graph_apply_max_wait_frames < 0) return fail("graph_apply_max_wait_frames must be >= 0");
   if (max_keyframes < 0) return fail("max_keyframes must be >= 0");
   if (relocalization_max_verifications < 1) return fail("relocalization_max_verifications must be >= 1");
   return true;
@@ -297,9 +309,12 @@ struct LoopCloser::Impl {
     for (const Keyframe& k : map.keyframes()) nodes.emplace_back(k.id, k.T_world_base);
     const int fixed = map.keyframes().front().id;
     job = std::make_unique<GraphJob>();
+    job->started_at_frame = frame_count;
     job->apply_at_frame = frame_count + options.graph_apply_delay_frames;
+    job->wait_at_frame = job->apply_at_frame + options.graph_apply_max_wait_frames;
+    result->graph_solve_started = true;
     if (options.graph_apply_delay_frames == 0) {
-      std::promise<std::pair<bool, std::unordered_map<int, SE2>>> done;
+      std::promise<GraphSolution> done;
       done.set_value(SolveGraph(std::move(nodes), fixed, edges, options.pose_graph));
       job->result = done.get_future();
       ApplyGraphJob(result);
@@ -312,8 +327,13 @@ struct LoopCloser::Impl {
   // and the saved positions move with the keyframe the current estimate hangs off (its correction D), which
   // keeps the last fix exact: T_world_base = D * (T_world_anchor * measurement) = T_world_anchor' * measurement.
   void ApplyGraphJob(LoopCloserResult* result) {
-    auto [usable, poses] = job->result.get();
+    GraphSolution solution = job->result.get();
+    const long started_at_frame = job->started_at_frame;
+    const SE2 T_newworld_solveworld = job->T_newworld_solveworld;
     job.reset();
+    const bool usable = solution.usable;
+    std::unordered_map<int, SE2>& poses = solution.poses;
+    for (auto& entry : poses) entry.second = T_newworld_solveworld * entry.second;
     if (usable) {
       SE2 D;
       const auto anchor = poses.find(anchor_keyframe);
@@ -333,6 +353,8 @@ struct LoopCloser::Impl {
       }
       ++num_optimizations;
       result->graph_optimized = true;
+      result->graph_solve_ms = solution.solve_ms;
+      result->graph_solve_frames = static_cast<int>(frame_count - started_at_frame);
     }
     if (optimize_again) {
       optimize_again = false;
@@ -340,9 +362,13 @@ struct LoopCloser::Impl {
     }
   }
 
-  // Applies a solve whose frame has come (waiting for it if it is still running).
+  // Applies a solve whose frame has come and that has finished; waits for it only at its last frame.
   void PollGraphJob(LoopCloserResult* result) {
-    if (job && frame_count >= job->apply_at_frame) ApplyGraphJob(result);
+    if (!job || frame_count < job->apply_at_frame) return;
+    if (frame_count < job->wait_at_frame &&
+        job->result.wait_for(std::chrono::seconds(0)) != std::future_status::ready)
+      return;
+    ApplyGraphJob(result);
   }
 
   // Waits for a solve in flight and drops it (the state it was computed for is being replaced).
@@ -679,10 +705,10 @@ void LoopCloser::ResetOdometry() { impl_->odometry_reset_pending = true; }
 
 void LoopCloser::Rezero() {
   Impl& s = *impl_;
-  LoopCloserResult ignored;
-  if (s.job) s.ApplyGraphJob(&ignored);  // a solve in flight belongs to the old frame: apply it first
   // New world and new odometry frame: both have the last processed base pose at their origin.
   const SE2 T_newworld_oldworld = s.have_frame ? s.last_T_world_base.inverse() : SE2();
+  // A solve in flight was set up in the old world frame: its result is moved into the new one when applied.
+  if (s.job) s.job->T_newworld_solveworld = T_newworld_oldworld * s.job->T_newworld_solveworld;
   const SE2 T_newodom_oldodom = s.have_frame ? s.last_T_odom_base.inverse() : SE2();
   for (const Keyframe& k : s.map.keyframes()) s.map.SetPose(k.id, T_newworld_oldworld * k.T_world_base);
   for (SavedPosition& p : s.saved) p.T_world_base = T_newworld_oldworld * p.T_world_base;

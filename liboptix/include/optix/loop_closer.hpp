@@ -124,10 +124,16 @@ struct LoopCloserOptions {
   double loop_sigma_deg = 0.01;
   PoseGraphOptions pose_graph;
   /// The pose-graph solve runs on a worker thread and its result (corrected keyframes and saved positions) is
-  /// applied this many frames after the loop closure (>= 0); that frame waits if the solve is still running, so
-  /// results never depend on timing. The current pose is corrected at once by the loop's own measurement; only
-  /// the past trajectory waits. 0: solve in the frame of the closure, on the calling thread.
+  /// applied no earlier than this many frames after the loop closure (>= 0). The current pose is corrected at once
+  /// by the loop's own measurement; only the past trajectory waits. 0: solve in the frame of the closure, on the
+  /// calling thread.
   int graph_apply_delay_frames = 15;
+  /// How long Process() may go on without the solve (>= 0), frames after graph_apply_delay_frames: a solve still
+  /// running at the delay is applied by the first later frame that finds it finished, so Process() never waits
+  /// for it (a 10,000-keyframe solve takes longer than 15 frames); only the frame at delay + this many frames
+  /// waits for it (bounded by pose_graph.max_solver_time_s). 0: the frame at the delay waits, so results never
+  /// depend on timing (tests, offline evaluation). Default: 10 s at 30 fps, far beyond the solver's time cap.
+  int graph_apply_max_wait_frames = 300;
 
   /// True when every field is in range; otherwise writes a one-line reason naming the field.
   bool IsValid(std::string* error) const;
@@ -152,6 +158,13 @@ struct LoopCloserResult {
   bool loop_closed = false;
   /// This frame ran the pose-graph optimization (the trajectory and saved positions were corrected).
   bool graph_optimized = false;
+  /// This frame started a pose-graph solve (on the worker thread unless graph_apply_delay_frames is 0, then it
+  /// was also applied: graph_optimized).
+  bool graph_solve_started = false;
+  /// With graph_optimized: the solver's time for the applied solve (on the worker thread), ms, and the number of
+  /// frames between its start and this frame.
+  double graph_solve_ms = 0.0;
+  int graph_solve_frames = 0;
   /// The stored view matched this frame (-1 / empty when none).
   int matched_keyframe_id = -1;
   std::string matched_position;
@@ -197,7 +210,8 @@ class LoopCloser {
   /// Saved positions, map and pose graph are moved into the new frame, so they stay on the same floor and
   /// guidance, absolute mode, loop closure and relocalization go on; localization is kept. Precondition: the
   /// caller restarts its relative estimate at identity at that same frame (PoseAccumulator::Reset between two
-  /// frames, the FrameTracker going on), so no motion is lost. A pose-graph solve in flight is applied first.
+  /// frames, the FrameTracker going on), so no motion is lost. A pose-graph solve in flight is not waited for: its
+  /// result is moved into the new frame when it is applied.
   void Rezero();
   /// Forgets saved positions, map and pose graph; world = odom again.
   void Clear();
