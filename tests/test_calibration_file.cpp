@@ -5,6 +5,7 @@
 #include "thesis_calibration.hpp"
 
 #include <catch2/catch.hpp>
+#include <opencv2/core/persistence.hpp>
 
 #include <cmath>
 #include <cstdlib>
@@ -189,6 +190,48 @@ TEST_CASE("Saving replaces an existing file and leaves no temporary files", "[ca
     ++files;
   }
   CHECK(files == 1);
+}
+
+TEST_CASE("Extra keys are written in the same save, read back by FileStorage, ignored by the loader",
+          "[calibration_file]") {
+  TempDir dir;
+  const CameraCalibration calib = ThesisCalibration();
+  optix::CalibrationFileExtras extras;
+  extras.real_maps.push_back({"intrinsics_std_dev", {{"fx", 0.25}, {"k1", 1e-4}}});
+  extras.integers.emplace_back("calibration_views_used", 17);
+  for (const std::string name : {"calib.yaml", "calib.xml", "calib.json"}) {
+    INFO(name);
+    const std::string path = dir.File(name);
+    optix::SaveCalibrationFile(path, calib, extras);
+    CheckSameCalibration(optix::LoadCalibrationFile(path), calib);
+    cv::FileStorage storage(path, cv::FileStorage::READ);
+    REQUIRE(storage.isOpened());
+    REQUIRE(storage["intrinsics_std_dev"].isMap());
+    CHECK(static_cast<double>(storage["intrinsics_std_dev"]["fx"]) == 0.25);
+    CHECK(static_cast<double>(storage["intrinsics_std_dev"]["k1"]) == 1e-4);
+    CHECK(static_cast<int>(storage["calibration_views_used"]) == 17);
+  }
+  // Bad keys are refused before anything is written, naming the file and the key.
+  const std::string path = dir.File("bad.yaml");
+  auto refused = [&](const optix::CalibrationFileExtras& bad, const std::string& message) {
+    try {
+      optix::SaveCalibrationFile(path, calib, bad);
+      FAIL("saved with extras: " << message);
+    } catch (const CalibrationError& e) {
+      CHECK(std::string(e.what()) == path + ": " + message);
+    }
+    CHECK_FALSE(fs::exists(path));
+  };
+  optix::CalibrationFileExtras bad;
+  bad.integers = {{"floor_distance_mm", 3}};
+  refused(bad, "extra key 'floor_distance_mm': is a calibration key");
+  bad.integers = {{"two words", 3}};
+  refused(bad, "extra key 'two words': not a valid key name");
+  bad.integers = {{"n", 1}, {"n", 2}};
+  refused(bad, "extra key 'n': given twice");
+  bad.integers.clear();
+  bad.real_maps = {{"sigma", {{"fx", 1.0}, {"fx", 2.0}}}};
+  refused(bad, "extra key 'sigma': entry 'fx': given twice");
 }
 
 TEST_CASE("A file as OpenCV's calibration sample writes it loads, unknown keys ignored", "[calibration_file]") {

@@ -10,6 +10,8 @@
 #include <cctype>
 #include <cmath>
 #include <sstream>
+#include <string>
+#include <vector>
 
 namespace optix {
 namespace {
@@ -355,8 +357,60 @@ CameraCalibration LoadCalibrationFile(const std::string& path) {
   return calibration;
 }
 
+namespace {
+
+// The rules of CalibrationFileExtras (calibration_file.hpp).
+void ValidateExtras(const std::string& path, const CalibrationFileExtras& extras) {
+  static const char* const kNativeKeys[] = {"format_version", "image_width", "image_height", "camera_matrix",
+                                            "distortion_coefficients", "avg_reprojection_error",
+                                            "floor_distance_mm", "mm_per_px", "floor_normal_cam", "T_base_cam",
+                                            "isocentre_in_base_mm"};
+  std::vector<std::string> keys;
+  for (const auto& map : extras.real_maps) keys.push_back(map.key);
+  for (const auto& entry : extras.integers) keys.push_back(entry.first);
+  auto valid_name = [](const std::string& name) {
+    if (name.empty() || !std::isalpha(static_cast<unsigned char>(name[0]))) return false;
+    for (const char ch : name) {
+      if (!std::isalnum(static_cast<unsigned char>(ch)) && ch != '_') return false;
+    }
+    return true;
+  };
+  for (std::size_t i = 0; i < keys.size(); ++i) {
+    const std::string& key = keys[i];
+    if (!valid_name(key)) throw CalibrationError(path + ": extra key '" + key + "': not a valid key name");
+    for (const char* native : kNativeKeys) {
+      if (key == native) throw CalibrationError(path + ": extra key '" + key + "': is a calibration key");
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if (keys[j] == key) throw CalibrationError(path + ": extra key '" + key + "': given twice");
+    }
+  }
+  for (const auto& map : extras.real_maps) {
+    for (std::size_t i = 0; i < map.entries.size(); ++i) {
+      if (!valid_name(map.entries[i].first)) {
+        throw CalibrationError(path + ": extra key '" + map.key + "': entry '" + map.entries[i].first +
+                               "': not a valid key name");
+      }
+      for (std::size_t j = 0; j < i; ++j) {
+        if (map.entries[j].first == map.entries[i].first) {
+          throw CalibrationError(path + ": extra key '" + map.key + "': entry '" + map.entries[i].first +
+                                 "': given twice");
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
 void SaveCalibrationFile(const std::string& path, const CameraCalibration& calibration) {
+  SaveCalibrationFile(path, calibration, CalibrationFileExtras{});
+}
+
+void SaveCalibrationFile(const std::string& path, const CameraCalibration& calibration,
+                         const CalibrationFileExtras& extras) {
   Validate(path, calibration);
+  ValidateExtras(path, extras);
   const std::string ext = LowerExtension(path);
   const std::string format = ext == ".xml" ? ".xml" : ext == ".json" ? ".json" : ".yaml";
   std::string text;
@@ -386,6 +440,12 @@ void SaveCalibrationFile(const std::string& path, const CameraCalibration& calib
        << "yaw_deg" << calibration.T_base_cam.yaw_deg() << "}";
     fs << "isocentre_in_base_mm" << "[" << calibration.isocentre_in_base_mm.x()
        << calibration.isocentre_in_base_mm.y() << "]";
+    for (const auto& map : extras.real_maps) {
+      fs << map.key << "{";
+      for (const auto& entry : map.entries) fs << entry.first << entry.second;
+      fs << "}";
+    }
+    for (const auto& entry : extras.integers) fs << entry.first << entry.second;
     text = fs.releaseAndGetString();
   } catch (const cv::Exception& e) {
     throw CalibrationError(path + ": cannot serialize: " + OpenCvMessage(e));

@@ -13,7 +13,6 @@
 #include "../cli_checks.hpp"
 
 #include <CLI/CLI.hpp>
-#include <opencv2/core/persistence.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <cctype>
@@ -23,6 +22,7 @@
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -101,9 +101,10 @@ void PrintCoverage(const optix::CoverageReport& coverage) {
             << Fixed(coverage.max_corner_radius) << " (image corners at " << Fixed(coverage.image_radius) << ")\n";
 }
 
-void Save(const std::string& path, const std::string& ros_path, const optix::CameraCalibration& calibration) {
+void Save(const std::string& path, const std::string& ros_path, const optix::CameraCalibration& calibration,
+          const optix::CalibrationFileExtras& extras = {}) {
   try {
-    optix::SaveCalibrationFile(path, calibration);
+    optix::SaveCalibrationFile(path, calibration, extras);
     std::cout << "wrote " << path << "\n";
     if (!ros_path.empty()) {
       optix::SaveRosCameraInfo(ros_path, calibration);
@@ -114,28 +115,21 @@ void Save(const std::string& path, const std::string& ros_path, const optix::Cam
   }
 }
 
-// Adds the one-sigma standard deviations of the intrinsics to a written calibration file (YAML or XML; the
-// loader ignores keys it does not know). SaveCalibrationFile has no field for them, so they are appended here.
-void AppendIntrinsicsUncertainty(const std::string& path, const optix::IntrinsicsResult& result) {
-  std::string ext = path.size() >= 5 ? path.substr(path.size() - 5) : path;
-  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  if (ext == ".json") {
-    std::cout << "note: standard deviations are not stored in JSON calibration files\n";
-    return;
+// The one-sigma standard deviations of the intrinsics and how they were obtained, as extra keys of the
+// calibration file (written in the same atomic save; the loader ignores them).
+optix::CalibrationFileExtras IntrinsicsUncertainty(const optix::IntrinsicsResult& result) {
+  optix::CalibrationFileExtras extras;
+  const std::vector<std::string> names =
+      optix::IntrinsicsParameterNames(static_cast<int>(result.calibration.distortion_coefficients.size()));
+  optix::CalibrationFileExtras::RealMap std_dev;
+  std_dev.key = "intrinsics_std_dev";
+  for (size_t i = 0; i < result.std_dev.size() && i < names.size(); ++i) {
+    std_dev.entries.emplace_back(names[i], result.std_dev[i]);
   }
-  try {
-    cv::FileStorage fs(path, cv::FileStorage::APPEND);
-    if (!fs.isOpened()) throw std::runtime_error("cannot reopen the file");
-    const std::vector<std::string> names =
-        optix::IntrinsicsParameterNames(static_cast<int>(result.calibration.distortion_coefficients.size()));
-    fs << "intrinsics_std_dev" << "{";
-    for (size_t i = 0; i < result.std_dev.size() && i < names.size(); ++i) fs << names[i] << result.std_dev[i];
-    fs << "}";
-    fs << "principal_point_constrained" << (result.principal_point_constrained ? 1 : 0);
-    fs << "calibration_views_used" << result.num_used_views;
-  } catch (const std::exception& e) {
-    throw WriteFailed(path + ": cannot add the standard deviations: " + e.what());
-  }
+  extras.real_maps.push_back(std::move(std_dev));
+  extras.integers.emplace_back("principal_point_constrained", result.principal_point_constrained ? 1 : 0);
+  extras.integers.emplace_back("calibration_views_used", result.num_used_views);
+  return extras;
 }
 
 void PrintFloor(const optix::FloorGeometryResult& result) {
@@ -235,8 +229,7 @@ int RunIntrinsics(const std::string& board, double square_mm, int model, int min
     std::cout << "warning: floor distance not measured yet (nominal " << kNominalFloorDistanceMm
               << " mm written): run 'optix-calibrate scale' or 'optix-calibrate floor' next\n";
   }
-  Save(out, ros, calibration);
-  AppendIntrinsicsUncertainty(out, result);
+  Save(out, ros, calibration, IntrinsicsUncertainty(result));
   return kExitOk;
 }
 

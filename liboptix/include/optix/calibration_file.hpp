@@ -26,6 +26,8 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace optix {
 
@@ -46,6 +48,25 @@ CameraCalibration LoadCalibrationFile(const std::string& path);
 /// Saves atomically as OpenCV FileStorage YAML (format chosen by the extension: .yaml/.yml, .xml, .json).
 /// Writes floor_distance_mm (never mm_per_px). Throws CalibrationError when !calibration.IsValid() or on I/O.
 void SaveCalibrationFile(const std::string& path, const CameraCalibration& calibration);
+
+/// Keys written after the calibration's own ones, in the same atomic write (e.g. the calibrator's one-sigma
+/// uncertainties); LoadCalibrationFile ignores them. Keys: letters, digits and '_', starting with a letter, none
+/// of the native keys above, no key twice.
+struct CalibrationFileExtras {
+  /// A map of named reals, written as "key: { name: value, ... }" in the order given.
+  struct RealMap {
+    std::string key;
+    std::vector<std::pair<std::string, double>> entries;
+  };
+  std::vector<RealMap> real_maps;
+  /// Integers, written as "key: value".
+  std::vector<std::pair<std::string, int>> integers;
+};
+
+/// SaveCalibrationFile with extra keys, all in one atomic write. Throws CalibrationError (naming the key) for a
+/// key that breaks the rules of CalibrationFileExtras.
+void SaveCalibrationFile(const std::string& path, const CameraCalibration& calibration,
+                         const CalibrationFileExtras& extras);
 
 /// The floor and mounting part of a calibration, for formats that hold only intrinsics (ROS camera_info).
 struct FloorMounting {
