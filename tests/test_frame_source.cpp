@@ -13,9 +13,13 @@
 #include <functional>
 #include <chrono>
 #include <condition_variable>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <memory>
 #include <mutex>
+#include <string>
 #include <thread>
 
 #include <unistd.h>
@@ -239,6 +243,97 @@ TEST_CASE("video file written by cv::VideoWriter is read back frame by frame", "
   std::ofstream(dir / "bad.mp4") << "not a video";
   CHECK_FALSE(OpenFrameSource(dir / "bad.mp4", CaptureOptions(), &error));
   CHECK(error.find("cannot open as a video") != std::string::npos);
+}
+
+namespace {
+
+// What fn writes to stderr (file descriptor 2), e.g. a codec's own log lines.
+std::string StderrOf(const std::function<void()>& fn, const std::string& capture_path) {
+  std::fflush(stderr);
+  const int saved = ::dup(2);
+  REQUIRE(saved >= 0);
+  FILE* capture = std::fopen(capture_path.c_str(), "w");
+  REQUIRE(capture != nullptr);
+  ::dup2(::fileno(capture), 2);
+  fn();
+  std::fflush(stderr);
+  ::dup2(saved, 2);
+  ::close(saved);
+  std::fclose(capture);
+  std::ifstream in(capture_path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+void WriteVideo(const std::string& path, int fourcc, int frames) {
+  cv::VideoWriter writer(path, cv::CAP_FFMPEG, fourcc, 25.0, cv::Size(64, 48), true);
+  REQUIRE(writer.isOpened());
+  for (int i = 0; i < frames; ++i) {
+    cv::Mat bgr;
+    cv::cvtColor(Pattern(20 + i * 5), bgr, cv::COLOR_GRAY2BGR);
+    writer.write(bgr);
+  }
+}
+
+void CutFile(const std::string& from, const std::string& to, double fraction) {
+  std::ifstream in(from, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  REQUIRE(bytes.size() > 1000);
+  std::ofstream(to, std::ios::binary) << bytes.substr(0, static_cast<std::size_t>(bytes.size() * fraction));
+}
+
+}  // namespace
+
+TEST_CASE("truncated and corrupt videos give one error of ours and nothing from the codecs",
+          "[frame_source][capture]") {
+  TempDir dir("video_damage");
+  std::string error;
+  Frame frame;
+  // An MP4 keeps its index (moov) at the end: cut in half, it cannot be opened; FFmpeg's reason is in the error.
+  WriteVideo(dir / "run.mp4", cv::VideoWriter::fourcc('m', 'p', '4', 'v'), 30);
+  CutFile(dir / "run.mp4", dir / "cut.mp4", 0.5);
+  std::unique_ptr<FrameSource> source;
+  std::string printed = StderrOf([&] { source = OpenFrameSource(dir / "cut.mp4", CaptureOptions(), &error); },
+                                 dir / "stderr1.txt");
+  CHECK_FALSE(source);
+  CHECK(error ==
+        dir / "cut.mp4" + ": cannot open as a video (corrupt or truncated file: FFmpeg: moov atom not found)");
+  CHECK(printed.empty());
+  // Not a video at all: no GStreamer or image-sequence backend attempt is logged.
+  std::ofstream(dir / "text.avi") << "this is not a video";
+  printed = StderrOf([&] { source = OpenFrameSource(dir / "text.avi", CaptureOptions(), &error); },
+                     dir / "stderr2.txt");
+  CHECK_FALSE(source);
+  CHECK(error == dir / "text.avi" + ": cannot open as a video (unknown format or corrupt file)");
+  CHECK(printed.empty());
+  // An AVI cut in its frame data opens (its header declares 30 frames): the frames before the cut come, then an
+  // error that says so, not a quiet end of stream.
+  WriteVideo(dir / "run.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30);
+  CutFile(dir / "run.avi", dir / "cut.avi", 0.5);
+  int delivered = 0;
+  FrameStatus last = FrameStatus::kOk;
+  printed = StderrOf(
+      [&] {
+        source = OpenFrameSource(dir / "cut.avi", CaptureOptions(), &error);
+        if (!source) return;
+        while ((last = source->Next(&frame, &error)) == FrameStatus::kOk) ++delivered;
+      },
+      dir / "stderr3.txt");
+  REQUIRE(source);
+  CHECK(source->frame_count() == 30);
+  CHECK(delivered >= 5);
+  CHECK(delivered < 29);
+  CHECK(last == FrameStatus::kError);
+  CHECK(error.rfind(dir / "cut.avi" + ": video ends after " + std::to_string(delivered) +
+                        " of the 30 frames its header declares (truncated or damaged file",
+                    0) == 0);
+  CHECK(printed.empty());
+  // The whole file ends normally.
+  source = OpenFrameSource(dir / "run.avi", CaptureOptions(), &error);
+  REQUIRE(source);
+  delivered = 0;
+  while ((last = source->Next(&frame, &error)) == FrameStatus::kOk) ++delivered;
+  CHECK(delivered == 30);
+  CHECK(last == FrameStatus::kEndOfStream);
 }
 
 TEST_CASE("FrameMailbox keeps only the newest frame", "[frame_source][mailbox]") {

@@ -5,11 +5,16 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <mutex>
 #include <system_error>
 
 namespace optix {
@@ -80,6 +85,37 @@ bool FileExists(const std::string& path) {
   return std::filesystem::is_regular_file(path, ec);
 }
 
+// FFmpeg's own log lines (e.g. "moov atom not found" for a truncated MP4, decoder complaints about damaged
+// packets) would reach stderr before, or instead of, our one-line error. The FFmpeg that OpenCV's videoio links
+// against is already loaded in the process: its log callback is replaced, once and process-wide, by one that
+// prints nothing and keeps the calling thread's last error-level message for our error text. It is looked up
+// with dlsym, so OPTIX needs no FFmpeg headers or link dependency; without FFmpeg in the process nothing changes.
+// (OPENCV_FFMPEG_DEBUG / OPENCV_FFMPEG_LOGLEVEL, set by a user debugging, make OpenCV install its own again.)
+constexpr int kAvLogError = 16;  // AV_LOG_ERROR: this level and the more severe ones (smaller) are kept
+thread_local std::string t_last_ffmpeg_error;
+
+void OptixFfmpegLogCallback(void*, int level, const char* format, va_list args) {
+  if (level > kAvLogError || format == nullptr) return;
+  char line[256];
+  std::vsnprintf(line, sizeof line, format, args);
+  std::string text(line);
+  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.pop_back();
+  if (!text.empty()) t_last_ffmpeg_error = text;
+}
+
+void RouteFfmpegLog() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    using LogCallback = void (*)(void*, int, const char*, va_list);
+    using SetLogCallback = void (*)(LogCallback);
+    void* symbol = dlsym(RTLD_DEFAULT, "av_log_set_callback");
+    if (symbol == nullptr) return;
+    SetLogCallback set_callback = nullptr;
+    std::memcpy(&set_callback, &symbol, sizeof set_callback);
+    set_callback(&OptixFfmpegLogCallback);
+  });
+}
+
 }  // namespace
 
 // ---- VideoFileSource ----
@@ -99,8 +135,17 @@ bool VideoFileSource::Open(std::string* error) {
     if (error) *error = path_ + ": no such file";
     return false;
   }
-  if (!impl_->capture.open(path_, cv::CAP_FFMPEG) && !impl_->capture.open(path_, cv::CAP_ANY)) {
-    if (error) *error = path_ + ": cannot open as a video (unknown format or corrupt file)";
+  // FFmpeg only: the other backends OpenCV would try for a file (GStreamer, the image-sequence reader) read no
+  // format FFmpeg cannot, and log their failed attempts on stderr.
+  RouteFfmpegLog();
+  t_last_ffmpeg_error.clear();
+  if (!impl_->capture.open(path_, cv::CAP_FFMPEG)) {
+    if (error) {
+      *error = path_ + ": cannot open as a video (" +
+               (t_last_ffmpeg_error.empty() ? std::string("unknown format or corrupt file")
+                                            : "corrupt or truncated file: FFmpeg: " + t_last_ffmpeg_error) +
+               ")";
+    }
     return false;
   }
   const double file_fps = impl_->capture.get(cv::CAP_PROP_FPS);
@@ -116,7 +161,18 @@ FrameStatus VideoFileSource::Next(Frame* frame, std::string* error) {
     if (error) *error = path_ + ": not open";
     return FrameStatus::kError;
   }
+  t_last_ffmpeg_error.clear();
   if (!impl_->capture.read(impl_->decoded) || impl_->decoded.empty()) {
+    // More than one frame short of the count in the container's header (a count estimated from the duration may
+    // be off by one): the file was cut or its data is damaged; the frames before it were delivered.
+    if (frame_count_ > 0 && next_index_ + 1 < frame_count_) {
+      if (error) {
+        *error = path_ + ": video ends after " + std::to_string(next_index_) + " of the " +
+                 std::to_string(frame_count_) + " frames its header declares (truncated or damaged file" +
+                 (t_last_ffmpeg_error.empty() ? std::string() : "; FFmpeg: " + t_last_ffmpeg_error) + ")";
+      }
+      return FrameStatus::kError;
+    }
     if (error) *error = path_ + ": end of video after " + std::to_string(next_index_) + " frames";
     return FrameStatus::kEndOfStream;
   }

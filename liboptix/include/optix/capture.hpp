@@ -84,7 +84,11 @@ std::unique_ptr<FrameSource> MakeFrameSource(const std::string& source, const Ca
 std::unique_ptr<FrameSource> OpenFrameSource(const std::string& source, const CaptureOptions& options,
                                              std::string* error);
 
-/// Video file through OpenCV videoio (FFmpeg backend). Offline.
+/// Video file through OpenCV videoio, FFmpeg backend only (no GStreamer or image-sequence fallback). Offline.
+/// Opening one routes FFmpeg's log output (process-wide, once) away from stderr: an FFmpeg error seen while
+/// opening is named in Open's error instead ("cannot open as a video (corrupt or truncated file: FFmpeg: ...)").
+/// A video that ends more than one frame before the count its header declares (cut or damaged) gives kError
+/// ("video ends after N of the M frames its header declares") after the frames before the damage.
 class VideoFileSource : public FrameSource {
  public:
   VideoFileSource(std::string path, const CaptureOptions& options);
