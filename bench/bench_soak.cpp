@@ -106,6 +106,7 @@ int main(int argc, char** argv) {
   sim::TextureOptions texture_options;
   texture_options.kind = sim::TextureKind::kTerrazzo;
   texture_options.seed = 5;
+  texture_options.max_cached_tiles = 400;  // the simulator's tile cache as measured before; not what the soak measures
   const auto texture = sim::MakeFloorTexture(texture_options);
   sim::RenderOptions render;
   render.supersampling = 1;

@@ -54,8 +54,11 @@ struct TextureOptions {
   double texel_mm = 0.04;
   /// Tile edge in texels (procedural kinds).
   int tile_texels = 256;
-  /// Tiles kept in the cache; the least recently used is dropped beyond this (each is ~tile_texels^2 floats).
-  int max_cached_tiles = 400;
+  /// Tiles kept in the cache; the least recently used is dropped beyond this (each is ~tile_texels^2 floats,
+  /// 264 KB at 256). Keep it above the tiles one frame touches, or every frame regenerates all of them (LRU over a
+  /// scan larger than the cache always misses): the thesis camera at 170 mm with the default texel touches about
+  /// 1,200 tiles (0.2 s a frame once cached, 3 s a frame regenerating); the default holds 1,536 (at most ~400 MB).
+  int max_cached_tiles = 1536;
   /// Contrast around the texture's mean: 1 = as designed, 0 = uniform, >1 = stronger.
   double contrast = 1.0;
   /// Reflectance of kUniform, and the mean that contrast scales around is the texture's own.
