@@ -14,7 +14,11 @@
 // cores, OpenCV's pool would only oversubscribe them, and single-thread figures must really use one core.
 //
 // Usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes "1288x964 644x482"] [--pattern NAME]
+//                    [--modes "optix thesis every-frame"] [--cache DIR]
 // Defaults: 90 frames per size, the thesis "oblique" pattern at 150 mm/s, 30 fps (about 2 minutes on 2 cores).
+// --modes: which runs to time (every-frame: optix with direct_tracking off). --cache DIR: rendered frames are
+// written there as PNG (lossless) on the first run and read back on later runs with the same arguments (rendering
+// is most of the benchmark's time; the frames are identical either way).
 #include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/loop_closer.hpp"
@@ -25,6 +29,7 @@
 #include "optix/sim/trajectory.hpp"
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -32,10 +37,12 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <mutex>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -50,6 +57,8 @@ struct Args {
   double fps = 30.0;
   std::vector<std::pair<int, int>> sizes = {{1288, 964}, {644, 482}};
   std::string pattern = "oblique";
+  bool optix = true, thesis = true, every_frame = true;
+  std::string cache_dir;
 };
 
 bool Parse(int argc, char** argv, Args* args) {
@@ -69,6 +78,23 @@ bool Parse(int argc, char** argv, Args* args) {
       args->fps = std::atof(value.c_str());
     } else if (flag == "--pattern") {
       args->pattern = value;
+    } else if (flag == "--cache") {
+      args->cache_dir = value;
+    } else if (flag == "--modes") {
+      args->optix = args->thesis = args->every_frame = false;
+      std::istringstream in(value);
+      for (std::string word; in >> word;) {
+        if (word == "optix") {
+          args->optix = true;
+        } else if (word == "thesis") {
+          args->thesis = true;
+        } else if (word == "every-frame") {
+          args->every_frame = true;
+        } else {
+          std::cerr << "bench_speed: --modes wants words from \"optix thesis every-frame\"\n";
+          return false;
+        }
+      }
     } else if (flag == "--sizes") {
       args->sizes.clear();
       std::istringstream in(value);
@@ -167,15 +193,37 @@ Sequence Render(const Args& args, int width, int height) {
   // whole run to about a minute on 2 cores (the texture, blur and disturbances are still there).
   render.supersampling = 1;
   render.max_time_samples = 2;
+  // Frame cache: one folder per argument set, frame_NNNN.png.
+  std::string cache;
+  if (!args.cache_dir.empty()) {
+    char name[160];
+    std::snprintf(name, sizeof(name), "/bench_speed_%dx%d_%s_%d_%.3f_%.3f", width, height, args.pattern.c_str(),
+                  args.frames, args.speed_mm_s, args.fps);
+    cache = args.cache_dir + name;
+    std::filesystem::create_directories(cache);
+  }
   for (int k = 0; k < args.frames; ++k) {
     const double t_s = k / args.fps;
     const SE2 T_world_base = trajectory.PoseAt(t_s);
+    char file[32];
+    std::snprintf(file, sizeof(file), "/frame_%04d.png", k);
+    if (!cache.empty() && std::filesystem::exists(cache + file)) {
+      cv::Mat cached = cv::imread(cache + file, cv::IMREAD_GRAYSCALE);
+      if (cached.cols == width && cached.rows == height) {
+        seq.frames.push_back(cached);
+        seq.truth.push_back(T_world_base);
+        seq.t_ns.push_back(static_cast<TimestampNs>(t_s * 1e9));
+        continue;
+      }
+    }
     sim::RenderOptions frame_render = render;
     disturbances.ApplyTo(k, t_s, &frame_render);
     const SE2 start = trajectory.PoseAt(t_s - 0.5 * exposure_s) * seq.calibration.T_base_cam;
     const SE2 end = trajectory.PoseAt(t_s + 0.5 * exposure_s) * seq.calibration.T_base_cam;
     seq.frames.push_back(sim::RenderFrame(*texture, disturbances.CalibrationAt(T_world_base), start, end,
                                           frame_render, 1000 + static_cast<std::uint64_t>(k)));
+    if (!cache.empty() && !cv::imwrite(cache + file, seq.frames.back()))
+      throw std::runtime_error("cannot write " + cache + file);
     seq.truth.push_back(T_world_base);
     seq.t_ns.push_back(static_cast<TimestampNs>(t_s * 1e9));
   }
@@ -186,6 +234,8 @@ struct RunStats {
   // Sums over frames, ms.
   double remap = 0, detect = 0, match = 0, fit = 0, photometric = 0, keyframe = 0, track = 0;
   std::vector<double> loop_ms, latency_ms;
+  // Single thread: thread CPU ms of remap + track per frame, by kind of frame.
+  std::vector<double> cpu_direct_ms, cpu_features_ms, cpu_switch_ms;
   int frames = 0, direct = 0, lost = 0, keyframes = 0;
   double wall_s = 0.0, cpu_s = 0.0;  // remap + track only (single thread); whole run (pipelined)
   double final_error_mm = 0.0;
@@ -257,6 +307,9 @@ RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
     stats.latency_ms.push_back(1e3 * Seconds(t0, t2));
     stats.wall_s += Seconds(t0, t2);
     stats.cpu_s += c2 - c0;
+    (r.keyframe_changed ? stats.cpu_switch_ms
+                        : r.timing.path == TrackPath::kDirect ? stats.cpu_direct_ms : stats.cpu_features_ms)
+        .push_back(1e3 * (c2 - c0));
     ++stats.frames;
     if (r.timing.path == TrackPath::kDirect) ++stats.direct;
     if (r.status == TrackStatus::kLost) ++stats.lost;
@@ -330,7 +383,7 @@ int main(int argc, char** argv) {
   Args args;
   if (!Parse(argc, argv, &args)) {
     std::cerr << "usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes \"1288x964 644x482\"] "
-                 "[--pattern NAME]\n";
+                 "[--pattern NAME] [--modes \"optix thesis every-frame\"] [--cache DIR]\n";
     return 2;
   }
   char date[64];
@@ -356,12 +409,13 @@ int main(int argc, char** argv) {
                  Seconds(r0, std::chrono::steady_clock::now()));
     cv::setNumThreads(1);
     for (TrackerMode mode : {TrackerMode::kOptix, TrackerMode::kThesis}) {
+      if (!(mode == TrackerMode::kOptix ? args.optix : args.thesis)) continue;
       Row row;
       row.size = std::to_string(width) + "x" + std::to_string(height);
       row.mode = mode;
       row.single = RunSingle(seq, mode);
       row.pipelined = RunPipelined(seq, mode);
-      if (mode == TrackerMode::kOptix) row.every_frame = RunSingle(seq, mode, false);
+      if (mode == TrackerMode::kOptix && args.every_frame) row.every_frame = RunSingle(seq, mode, false);
       rows.push_back(std::move(row));
     }
     cv::setNumThreads(-1);
@@ -420,6 +474,27 @@ int main(int argc, char** argv) {
     std::printf("| %s | %s | %.1f | %.1f | %.1f | %.1f | %.2f | %.2f | %.2f | %s | %s |\n", row.size.c_str(),
                 TrackerModeName(row.mode), fps, fps_cpu, pfps, pfps_cpu, Percentile(s.latency_ms, 0.5),
                 Percentile(s.latency_ms, 0.99), Percentile(p.latency_ms, 0.5), ratio1.c_str(), ratio2.c_str());
+  }
+  std::printf("\nThread CPU time of remap + track per frame (single thread), by kind of frame: direct (photometric "
+              "alignment only), features (feature path without a keyframe switch: the periodic check, a failed "
+              "direct check) and keyframe switch (features, dense refinement and a new template); median / max ms, "
+              "and the switch median over the direct median (target <= 2).\n\n");
+  std::printf("| size | mode | direct frames n, median / max ms | feature frames n, median / max ms | keyframe switches n, "
+              "median / max ms | switch / direct |\n");
+  std::printf("|---|---|---:|---:|---:|---:|\n");
+  for (const Row& row : rows) {
+    const RunStats& s = row.single;
+    auto cell = [](const std::vector<double>& v) {
+      char b[64];
+      if (v.empty()) return std::string("0");
+      std::snprintf(b, sizeof(b), "%zu, %.2f / %.2f", v.size(), Percentile(v, 0.5), Percentile(v, 1.0));
+      return std::string(b);
+    };
+    const double direct = Percentile(s.cpu_direct_ms, 0.5), sw = Percentile(s.cpu_switch_ms, 0.5);
+    char ratio[32] = "";
+    if (direct > 0.0 && sw > 0.0) std::snprintf(ratio, sizeof(ratio), "%.1fx", sw / direct);
+    std::printf("| %s | %s | %s | %s | %s | %s |\n", row.size.c_str(), TrackerModeName(row.mode),
+                cell(s.cpu_direct_ms).c_str(), cell(s.cpu_features_ms).c_str(), cell(s.cpu_switch_ms).c_str(), ratio);
   }
   return 0;
 }

@@ -149,6 +149,7 @@ struct FrameTracker::Impl {
   // Per-frame path: buffers reused frame to frame (no allocation in the steady state, tests/test_hot_path_alloc).
   cv::Mat track_buffer;                         // Track(): the rectified frame
   int frames_since_features = 0;                // direct frames since the last feature frame
+  bool frame_prepared = false;                  // the aligner holds the current frame's pyramid (TrackOptix)
   double keyframe_ms = 0.0;                     // MakeKeyframe time of the current call (TrackTiming)
   std::array<cv::Mat, 3> moved_descriptors;     // direct frames: keyframe descriptors in view (ring, see below)
 
@@ -204,7 +205,7 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
     RectifierOptions ro;
     ro.mm_per_px = options.mm_per_px;
     ro.mask_erosion_px = options.mask_erosion_px;
-    ro.fixed_point_maps = false;
+    ro.fixed_point_maps = true;  // the same output as float maps (OpenCV samples both on a 1/32 px table)
     s.rectifier = std::make_unique<Rectifier>(s.camera, ro);
     s.principal_px = s.rectifier->center_px();
     s.focal_px = calibration.floor_distance_mm / s.rectifier->mm_per_px();
@@ -381,7 +382,13 @@ void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_dis
                                       const Eigen::Vector2d& tilt_rad) {
   const Stopwatch watch;
   key_features = cur_features;
-  aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
+  // The aligner already holds this frame's pyramid (and normalized level 0) when an alignment ran on it.
+  if (frame_prepared) {
+    aligner.SetTemplateFromFrame(principal_px, focal_px);
+  } else {
+    aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
+  }
+  frame_prepared = false;
   keyframe_ms += watch.ms();
   key_floor_distance_mm = floor_distance_mm;
   key_tilt_rad = tilt_rad;
@@ -508,7 +515,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   //    otherwise (and for every keyframe switch) the frame goes on to the feature path, guided by its result.
   std::optional<SE2> direct_guess;
   std::optional<Eigen::Matrix3d> direct_H_cur_key;
-  bool frame_prepared = false;  // the aligner holds this frame's pyramid
+  frame_prepared = false;
   const bool have_prior = options.use_motion_prior && last_step && dt_s > 0.0 && last_step_dt_s > 0.0;
   if (options.direct_tracking && options.photometric_refinement && has_keyframe && have_prior &&
       aligner.has_template()) {
@@ -674,6 +681,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     if (direct_guess && difference_px(*direct_guess, T_key_cur) <= options.photometric_max_correction_px)
       H_init = *direct_H_cur_key;
     if (!frame_prepared) aligner.PrepareFrame(rectified, photometric_mask);
+    frame_prepared = true;
     const detail::PhotometricAligner::Result aligned = aligner.Align(H_init, 0, 0);
     result.timing.photometric_ms += watch.ms();
     result.photometric_rms = aligned.rms;

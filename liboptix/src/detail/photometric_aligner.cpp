@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
 #include <vector>
 
 namespace optix::detail {
@@ -20,32 +21,41 @@ namespace {
 // illumination of a ring light falls off smoothly over the image (vignetting) and is fixed to the camera, not the
 // floor; after the division each pixel depends on the floor's reflectance pattern only, so the photometric error
 // of a correct alignment is zero again. Lighting flicker (a global gain) cancels as well.
-cv::Mat Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px) {
-  cv::Mat as_float;
-  image.convertTo(as_float, CV_32F);
-  cv::Mat smooth = as_float;
+void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px, NormalizeWorkspace* w,
+               cv::Mat* out) {
+  image.convertTo(w->as_float, CV_32F);
+  cv::Mat& smooth = w->as_float;  // smoothed in place
   if (sigma > 0.0) {
     const int r = std::max(1, static_cast<int>(std::ceil(3.0 * sigma)));
-    cv::GaussianBlur(as_float, smooth, cv::Size(2 * r + 1, 2 * r + 1), sigma, sigma, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(smooth, smooth, cv::Size(2 * r + 1, 2 * r + 1), sigma, sigma, cv::BORDER_REPLICATE);
   }
-  if (radius_px <= 0) return smooth;
-  cv::Mat mask_f;
-  valid_mask.convertTo(mask_f, CV_32F, 1.0 / 255.0);
-  cv::Mat num = as_float.mul(mask_f), den = mask_f.clone();
+  if (radius_px <= 0) {
+    smooth.copyTo(*out);
+    return;
+  }
   const cv::Size box(2 * radius_px + 1, 2 * radius_px + 1);
-  for (int pass = 0; pass < 2; ++pass) {  // two box passes: a smooth (triangular) window
-    cv::boxFilter(num, num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
-    cv::boxFilter(den, den, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+  if (w->den_source != valid_mask.data || w->den_size != valid_mask.size() || w->den_radius != radius_px) {
+    valid_mask.convertTo(w->mask_f, CV_32F, 1.0 / 255.0);
+    w->mask_f.copyTo(w->den);
+    for (int pass = 0; pass < 2; ++pass)
+      cv::boxFilter(w->den, w->den, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+    w->den_source = valid_mask.data;
+    w->den_size = valid_mask.size();
+    w->den_radius = radius_px;
+    w->levels.reserve(static_cast<std::size_t>(valid_mask.total() / 64 + 1));
   }
-  cv::Mat local(smooth.size(), CV_32F);
-  std::vector<float> levels;
-  levels.reserve(static_cast<std::size_t>(local.total() / 64 + 1));
-  for (int v = 0; v < local.rows; ++v) {
-    const float* pn = num.ptr<float>(v);
-    const float* pd = den.ptr<float>(v);
+  cv::multiply(smooth, w->mask_f, w->num);
+  for (int pass = 0; pass < 2; ++pass)  // two box passes: a smooth (triangular) window
+    cv::boxFilter(w->num, w->num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+  w->local.create(smooth.size(), CV_32F);
+  std::vector<float>& levels = w->levels;
+  levels.clear();
+  for (int v = 0; v < w->local.rows; ++v) {
+    const float* pn = w->num.ptr<float>(v);
+    const float* pd = w->den.ptr<float>(v);
     const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
-    float* pl = local.ptr<float>(v);
-    for (int u = 0; u < local.cols; ++u) {
+    float* pl = w->local.ptr<float>(v);
+    for (int u = 0; u < w->local.cols; ++u) {
       pl[u] = pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
       if (pm[u] && (u % 8) == 0 && (v % 8) == 0) levels.push_back(pl[u]);
     }
@@ -57,14 +67,13 @@ cv::Mat Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma,
     std::nth_element(levels.begin(), levels.begin() + levels.size() / 2, levels.end());
     bright = 1.35f * levels[levels.size() / 2];
   }
-  cv::Mat out(smooth.size(), CV_32F);
-  for (int v = 0; v < out.rows; ++v) {
+  out->create(smooth.size(), CV_32F);
+  for (int v = 0; v < out->rows; ++v) {
     const float* ps = smooth.ptr<float>(v);
-    const float* pl = local.ptr<float>(v);
-    float* po = out.ptr<float>(v);
-    for (int u = 0; u < out.cols; ++u) po[u] = pl[u] > 1.0f && pl[u] < bright ? 100.0f * ps[u] / pl[u] : -1.0f;
+    const float* pl = w->local.ptr<float>(v);
+    float* po = out->ptr<float>(v);
+    for (int u = 0; u < out->cols; ++u) po[u] = pl[u] > 1.0f && pl[u] < bright ? 100.0f * ps[u] / pl[u] : -1.0f;
   }
-  return out;
 }
 
 // 8-parameter projection used in similarity mode: delta8 = P * delta4 with delta4 = (a, b, tx, ty), the
@@ -238,8 +247,8 @@ void PhotometricAligner::BuildImage(const cv::Mat& rectified, Image* image) {
 
 void PhotometricAligner::EnsureSmooth0(Image* image) {
   if (image->has_smooth0) return;
-  image->smooth0 = Normalize(image->level[0], geometry_.mask[0], options_.blur_sigma_px,
-                             options_.normalization_radius_px);
+  Normalize(image->level[0], geometry_.mask[0], options_.blur_sigma_px, options_.normalization_radius_px,
+            &normalize_, &image->smooth0);
   image->has_smooth0 = true;
 }
 
@@ -274,7 +283,13 @@ void PhotometricAligner::BuildDenseTemplate() {
   cv::Sobel(smooth, gy_, CV_32F, 0, 1, 1, 0.5);
   const int block = options_.block_px;
   const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
-  const int sat = options_.saturation_level;
+  // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot
+  // (-1) in the normalized one: those bad pixels, dilated by 3x3 (the selection loop stays one pixel inside the
+  // image, so the border never matters).
+  cv::compare(key_rectified, cv::Scalar(options_.saturation_level), saturated_, cv::CMP_GE);
+  cv::compare(smooth, cv::Scalar(0.0), hot_, cv::CMP_LT);
+  cv::bitwise_or(saturated_, hot_, saturated_);
+  cv::dilate(saturated_, saturated_, cv::Mat());
   for (int by = 1; by + 1 < key_rectified.rows; by += block) {
     for (int bx = 1; bx + 1 < key_rectified.cols; bx += block) {
       candidates_.clear();
@@ -282,18 +297,13 @@ void PhotometricAligner::BuildDenseTemplate() {
       const int x_end = std::min(bx + block, key_rectified.cols - 1);
       for (int v = by; v < y_end; ++v) {
         const unsigned char* m = valid_mask.ptr<unsigned char>(v);
+        const unsigned char* bad = saturated_.ptr<unsigned char>(v);
         const float* pgx = gx_.ptr<float>(v);
         const float* pgy = gy_.ptr<float>(v);
         for (int u = bx; u < x_end; ++u) {
-          if (m[u] == 0) continue;
+          if (m[u] == 0 || bad[u] != 0) continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
-          if (g2 < min_g2) continue;
-          bool saturated = false;
-          for (int dv = -1; dv <= 1 && !saturated; ++dv)
-            for (int du = -1; du <= 1; ++du)
-              if (key_rectified.at<unsigned char>(v + dv, u + du) >= sat || smooth.at<float>(v + dv, u + du) < 0.0f)
-                saturated = true;
-          if (!saturated) candidates_.emplace_back(g2, cv::Point(u, v));
+          if (g2 >= min_g2) candidates_.emplace_back(g2, cv::Point(u, v));
         }
       }
       const int keep = std::min<int>(options_.pixels_per_block, static_cast<int>(candidates_.size()));
@@ -403,6 +413,23 @@ void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat
   focal_px_ = focal_px;
   PrepareGeometry(valid_mask);
   BuildImage(key_rectified, &key_);
+  BuildTemplate();
+}
+
+void PhotometricAligner::SetTemplateFromFrame(const Eigen::Vector2d& center_px, double focal_px) {
+  if (cur_.level[0].empty()) throw std::logic_error("PhotometricAligner::SetTemplateFromFrame: no prepared frame");
+  center_px_ = center_px;
+  focal_px_ = focal_px;
+  // The prepared frame's pyramid, local mean and (when an Align on level 0 built it) normalized level 0 become
+  // the template's: the same operators on the same image, so the same template as SetTemplate, without the
+  // rebuild. The old template's buffers become the frame workspace (reused by the next PrepareFrame).
+  std::swap(key_, cur_);
+  cur_.level[0] = cv::Mat();
+  cur_.has_smooth0 = false;
+  BuildTemplate();
+}
+
+void PhotometricAligner::BuildTemplate() {
   BuildDenseTemplate();
   for (int l = 1; l <= levels_used_; ++l) BuildTemplateLevel(l);
   for (int l = levels_used_ + 1; l < kLevels; ++l) levels_[l].x.clear();
@@ -520,8 +547,16 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       t.weight[i] = w;
       if (ae <= k) ++inliers;
       sum2 += e * e;
-      if (rebuild) A.selfadjointView<Eigen::Upper>().rankUpdate(t.jacobian[i], w);
-      b += (w * e) * t.jacobian[i];
+      const Eigen::Matrix<double, 8, 1>& j = t.jacobian[i];
+      if (rebuild) {
+        // Upper triangle of A += w j j^T, written out (Eigen's rankUpdate is not inlined for this size; the same
+        // products in the same order).
+        for (int c = 0; c < 8; ++c) {
+          const double wc = w * j(c);
+          for (int r = 0; r <= c; ++r) A(r, c) += wc * j(r);
+        }
+      }
+      b += (w * e) * j;
     }
     if (rebuild) A.triangularView<Eigen::StrictlyLower>() = A.transpose();
     result->rms = std::sqrt(sum2 / count);

@@ -28,6 +28,17 @@
 
 namespace optix::detail {
 
+/// Buffers of the level-0 normalization (photometric_aligner.cpp Normalize), reused call to call: no fresh
+/// full-resolution buffers (no page faults, no allocation once sized). The denominator depends on the valid mask
+/// only and is computed once per mask.
+struct NormalizeWorkspace {
+  cv::Mat as_float, mask_f, num, den, local;
+  std::vector<float> levels;
+  const unsigned char* den_source = nullptr;
+  cv::Size den_size;
+  int den_radius = -1;
+};
+
 struct PhotometricAlignerOptions {
   int max_iterations = 30;
   /// Convergence: the largest displacement change of the image corners, px.
@@ -65,6 +76,9 @@ class PhotometricAligner {
   /// Precomputes the template (all levels) from the keyframe's rectified image and its valid mask.
   void SetTemplate(const cv::Mat& key_rectified, const cv::Mat& valid_mask, const Eigen::Vector2d& center_px,
                    double focal_px);
+  /// The same template from the frame given to the last PrepareFrame (its pyramid and, when built, its normalized
+  /// level 0 are taken over instead of recomputed). Precondition: that image is the keyframe and still unchanged.
+  void SetTemplateFromFrame(const Eigen::Vector2d& center_px, double focal_px);
   bool has_template() const { return !levels_[0].x.empty(); }
   /// Template pixels on a level (0 = dense level-0 set).
   int num_template_pixels(int level = 0) const { return static_cast<int>(levels_[level].x.size()); }
@@ -125,6 +139,7 @@ class PhotometricAligner {
   void BuildImage(const cv::Mat& rectified, Image* image);
   void EnsureSmooth0(Image* image);
   double LocalMean(const Image& image, double u0, double v0) const;
+  void BuildTemplate();  // all levels from key_
   void BuildDenseTemplate();
   void BuildTemplateLevel(int level);
   bool AlignLevel(int level, int max_iterations, double epsilon_px, Eigen::Matrix3d* H, Result* result);
@@ -137,11 +152,12 @@ class PhotometricAligner {
   Image key_, cur_;
   std::array<TemplateLevel, kLevels> levels_;
   // SetTemplate workspace.
-  cv::Mat gx_, gy_, saturated_, level_f_;
+  cv::Mat gx_, gy_, saturated_, hot_, level_f_;
   std::vector<std::pair<float, cv::Point>> candidates_;
   std::vector<float> levels_sample_;
   std::vector<std::uint16_t> pyramid_row_;
   cv::Mat box_tmp_;
+  NormalizeWorkspace normalize_;
   double gain_ = 1.0, offset_ = 0.0;
 };
 
