@@ -18,6 +18,15 @@ using namespace optix;
 
 namespace {
 
+// The pose-graph result applied exactly graph_apply_delay_frames after the closure (the frame waits for the
+// worker if needed), so the figures never depend on timing.
+LoopCloserOptions DeterministicOptions() {
+  LoopCloserOptions options;
+  options.graph_apply_max_wait_frames = 0;
+  return options;
+}
+
+
 CameraCalibration SimCalibration() {
   CameraCalibration c;
   c.image_width = 320;
@@ -63,7 +72,7 @@ std::vector<ReturnError> RunPattern(sim::TrajectoryKind kind, std::uint64_t seed
   PoseAccumulatorOptions accumulator_options;
   accumulator_options.T_base_cam = calibration.T_base_cam;
   PoseAccumulator accumulator(accumulator_options);
-  LoopCloser closer(calibration, LoopCloserOptions());
+  LoopCloser closer(calibration, DeterministicOptions());
 
   const double fps = 15.0;
   const int frames = static_cast<int>(trajectory.duration_s() * fps) + 1;
@@ -170,7 +179,7 @@ TEST_CASE("LoopCloser on simulated frames: relocalization after a forced loss an
   PoseAccumulatorOptions accumulator_options;
   accumulator_options.T_base_cam = calibration.T_base_cam;
   PoseAccumulator accumulator(accumulator_options);
-  LoopCloser closer(calibration, LoopCloserOptions());
+  LoopCloser closer(calibration, DeterministicOptions());
 
   // 240 mm forward in 6 mm steps (mapping), then the lens is covered (black frames) while the base is pushed back
   // 150 mm and turned 25 degrees, then uncovered over mapped floor.

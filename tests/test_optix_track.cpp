@@ -147,7 +147,9 @@ TEST_CASE("optix-track on an image sequence follows the ground truth, with event
     CHECK(std::stod(row[1]) == Approx(k / 30.0).margin(1e-6));
     const SE2 truth = TruePose(k);
     max_error_mm = std::max(max_error_mm, std::hypot(std::stod(row[2]) - truth.x_mm(), std::stod(row[3]) - truth.y_mm()));
-    CHECK(std::stod(row[4]) == Approx(truth.yaw_deg()).margin(0.25));
+    // 0.05 deg: a quarter of one frame's turn (a frame late or early shows as 0.2 deg); HEAD's worst over this
+    // sequence and 6 other texture seeds is 0.019 deg.
+    CHECK(std::stod(row[4]) == Approx(truth.yaw_deg()).margin(0.05));
     CHECK(row[5] != "lost");
     CHECK((row[6] == "relative" || row[6] == "absolute"));
     CHECK(row[8] == (k >= 30 ? "start" : ""));
