@@ -4,22 +4,28 @@
 // Part 1, real features: the simulator renders a drive at 1288x964 and at 644x482 (thesis camera): out 200 mm and
 // back (keyframes, a loop closure, a pose-graph solve), a dwell on the saved start "A" while targeted (absolute
 // fixes), 3 black frames (lost) and the dwell again (relocalization), then out again over mapped floor. The
-// FrameTracker's features and relative poses of every frame are recorded once; the LoopCloser then replays them
-// --repeats times from a fresh state, and each frame's LoopCloser::Process time is filed under what the frame did.
-// The FrameTracker's own time per frame (the "relative frame") is printed beside it.
+// FrameTracker's features, relative poses and Track time (thread CPU and wall) of every frame are recorded once;
+// the LoopCloser then replays them --repeats times from a fresh state, and each frame's LoopCloser::Process time is
+// filed under what the frame did. A second table gives the whole frame on the caller's thread (Track + Process) per
+// kind and its ratio to the median ordinary relative frame (issue #8: loop closure and relocalization frames no
+// slower than 2x a relative frame).
 //
 // Part 2, map size: a procedural floor (features on a jittered lattice, descriptors hashed from the lattice cell:
 // unbounded, no storage) and a square loop of N keyframes (21 mm apart) with a drifting odometry; the frame that
-// closes the loop runs the pose-graph solve over the whole chain. Prints that frame's cost for N = 100, 1000,
-// 10000 and the map's bytes per keyframe.
+// closes the loop starts the pose-graph solve over the whole chain. For N = 100, 1000, 10000, 11000 and three
+// application policies: the closing frame's cost, the solver's time, the frames until the result is applied, the
+// applying frame's cost and the slowest frame meanwhile; and the map's bytes per keyframe.
 //
-// Usage: bench_loop_closer [--repeats N] [--max-keyframes N] [--skip-render]
+// Usage: bench_loop_closer [--repeats N] [--max-keyframes N] [--skip-render] [--cache DIR]
+// (--cache: rendered frames are kept there as PNG for the next run; --max-keyframes below 100 skips part 2)
 // Output: markdown tables, the first line of each "<!-- bench_loop -->".
 #include "optix/frame_tracker.hpp"
 #include "optix/loop_closer.hpp"
 #include "optix/pose_accumulator.hpp"
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "../tests/loop_test_floor.hpp"
 #include "../tests/thesis_calibration.hpp"
@@ -31,6 +37,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <map>
 #include <random>
 #include <string>
@@ -90,7 +97,14 @@ CameraCalibration HalfResolution(const CameraCalibration& full) {
   return c;
 }
 
-std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, std::vector<double>* track_ms) {
+double WallMs() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// track_ms / track_wall_ms: FrameTracker::Track's thread CPU and wall time of each frame.
+// cache_dir (may be empty): rendered frames are read from / written to it as PNG (rendering dominates the run).
+std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, const std::string& cache_dir,
+                                       std::vector<double>* track_ms, std::vector<double>* track_wall_ms) {
   sim::TextureOptions texture_options;
   texture_options.kind = sim::TextureKind::kTerrazzo;
   texture_options.seed = 11;
@@ -106,12 +120,24 @@ std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, std
   for (int k = 0; k < kDriveFrames; ++k) {
     bool black = false;
     const SE2 T_world_cam = DrivePose(k, &black) * calibration.T_base_cam;
-    const cv::Mat image = black ? cv::Mat::zeros(calibration.image_height, calibration.image_width, CV_8U)
-                                : sim::RenderFrame(*texture, calibration, T_world_cam, T_world_cam, render, 500 + k);
+    cv::Mat image;
+    const std::string cached = cache_dir.empty() ? std::string()
+                                                 : cache_dir + "/loop_drive_" + std::to_string(calibration.image_width) +
+                                                       "_" + std::to_string(k) + ".png";
+    if (black) {
+      image = cv::Mat::zeros(calibration.image_height, calibration.image_width, CV_8U);
+    } else {
+      if (!cached.empty() && std::ifstream(cached).good()) image = cv::imread(cached, cv::IMREAD_GRAYSCALE);
+      if (image.empty()) {
+        image = sim::RenderFrame(*texture, calibration, T_world_cam, T_world_cam, render, 500 + k);
+        if (!cached.empty()) cv::imwrite(cached, image);
+      }
+    }
     const TimestampNs t_ns = static_cast<TimestampNs>(k) * 33333333LL;
-    const double start = ThreadCpuMs();
+    const double start = ThreadCpuMs(), wall_start = WallMs();
     const TrackResult track = tracker.Track(image, t_ns);
     track_ms->push_back(ThreadCpuMs() - start);
+    track_wall_ms->push_back(WallMs() - wall_start);
     if (track.status != TrackStatus::kLost) accumulator.AddCameraMotion(track.T_prev_cur);
     RecordedFrame f;
     f.features = tracker.current_features();
@@ -126,32 +152,44 @@ std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, std
   return frames;
 }
 
-const char* const kKinds[] = {"ordinary (relative)", "loop check", "keyframe insertion", "absolute fix",
-                              "loop closure, no solve", "loop closure + graph solve", "relocalization (found)",
+const char* const kKinds[] = {"ordinary (relative)",      "loop check",
+                              "keyframe insertion",       "absolute fix",
+                              "loop closure, no solve",   "loop closure, graph solve started",
+                              "graph result applied",     "relocalization (found)",
                               "relocalization (not yet)", "lost"};
 constexpr int kNumKinds = sizeof(kKinds) / sizeof(kKinds[0]);
 
-void ReplayDrive(const CameraCalibration& calibration, const std::vector<RecordedFrame>& frames, int repeats,
-                 std::vector<std::vector<double>>* ms_by_kind) {
-  ms_by_kind->assign(kNumKinds, {});
+// Per frame kind: LoopCloser::Process thread CPU ms, and the whole frame on the caller's thread (Track + Process),
+// thread CPU and wall ms.
+struct KindTimes {
+  std::vector<double> closer_ms, frame_cpu_ms, frame_wall_ms;
+};
+
+void ReplayDrive(const CameraCalibration& calibration, const std::vector<RecordedFrame>& frames,
+                 const std::vector<double>& track_ms, const std::vector<double>& track_wall_ms, int repeats,
+                 std::vector<KindTimes>* by_kind) {
+  by_kind->assign(kNumKinds, {});
   for (int r = 0; r < repeats; ++r) {
     LoopCloser closer(calibration, LoopCloserOptions());
     for (std::size_t i = 0; i < frames.size(); ++i) {
       const RecordedFrame& f = frames[i];
       const std::size_t map_before = closer.map().size();
-      const double start = ThreadCpuMs();
+      const double start = ThreadCpuMs(), wall_start = WallMs();
       const LoopCloserResult result = closer.Process(f.features, f.T_odom_base, f.status, f.t_ns);
-      const double ms = ThreadCpuMs() - start;
+      const double ms = ThreadCpuMs() - start, wall_ms = WallMs() - wall_start;
       int kind = 0;
-      if (result.relocalized) kind = 6;
-      else if (!result.localized && f.features.size() >= 30) kind = 7;
-      else if (f.status == TrackStatus::kLost) kind = 8;
-      else if (result.graph_optimized) kind = 5;
+      if (result.relocalized) kind = 7;
+      else if (!result.localized && f.features.size() >= 30) kind = 8;
+      else if (f.status == TrackStatus::kLost) kind = 9;
+      else if (result.graph_optimized) kind = 6;
+      else if (result.graph_solve_started) kind = 5;
       else if (result.loop_closed) kind = 4;
       else if (result.mode == LocalizationMode::kAbsolute) kind = 3;
       else if (closer.map().size() > map_before) kind = 2;
       else if ((i + 1) % static_cast<std::size_t>(closer.options().loop_check_interval_frames) == 0) kind = 1;
-      (*ms_by_kind)[kind].push_back(ms);
+      (*by_kind)[kind].closer_ms.push_back(ms);
+      (*by_kind)[kind].frame_cpu_ms.push_back(track_ms[i] + ms);
+      (*by_kind)[kind].frame_wall_ms.push_back(track_wall_ms[i] + wall_ms);
       if (f.command == "save") closer.SavePosition("A");
       if (f.command == "target") closer.SetTarget("A");
     }
@@ -206,8 +244,12 @@ FrameFeatures ProceduralView(const SE2& T_world_cam, std::uint64_t view_seed, do
 struct LoopRun {
   std::size_t keyframes = 0, map_bytes = 0;
   double ordinary_median_ms = 0.0, insertion_median_ms = 0.0;
-  double closing_frame_ms = 0.0;   // thread CPU of the frame that closed the loop (solve started or run there)
-  double applied_frame_ms = 0.0;   // wall time of the frame that applied the solve (includes any wait for it)
+  double closing_frame_ms = 0.0;      // thread CPU of the frame that closed the loop (solve started or run there)
+  double applied_frame_ms = 0.0;      // thread CPU of the frame that applied the solve
+  double applied_frame_wall_ms = 0.0; // ... and its wall time (includes any wait for the solve)
+  double max_after_wall_ms = 0.0;     // largest wall time of a frame between the closure and the application
+  double solve_ms = 0.0;              // the solver's time (worker thread, or the closing frame at delay 0)
+  int solve_frames = 0;               // frames from the closure to the application
   bool optimized = false;
   double error_after_mm = 0.0;
 };
@@ -215,22 +257,25 @@ struct LoopRun {
 // A square loop of about n keyframes 21 mm apart; the odometry has a 0.02 % scale error and a yaw drift that puts
 // the return about 5 mm off (whatever the loop size), so the closing frame must correct it with a graph solve.
 // Frames after the closing one are paced at 30 fps (as a camera delivers them), so a solve on the worker thread
-// has the time it would have.
-LoopRun RunSquareLoop(int n, int graph_apply_delay_frames) {
+// has the time it would have; the run goes on until the solve is applied (or 400 frames).
+LoopRun RunSquareLoop(int n, int graph_apply_delay_frames, int graph_apply_max_wait_frames) {
   const CameraCalibration calibration = test::TestCalibration();
   LoopCloserOptions options;
   options.graph_apply_delay_frames = graph_apply_delay_frames;
+  options.graph_apply_max_wait_frames = graph_apply_max_wait_frames;
+  options.max_keyframes = std::max(options.max_keyframes, n + 10);
   LoopCloser closer(calibration, options);
   const double step = 21.0;
   const int side = std::max(4, n / 4);
-  const int total = 4 * side + 12 + graph_apply_delay_frames + 5;
+  const int total = 4 * side + 12 + 400;
   bool closed = false;
+  int frames_after_applied = -1;
   const double yaw_drift_rad = 5.0 / (side * step) / (4.0 * side);
   SE2 truth, odom;
   LoopRun run;
   auto paced = std::chrono::steady_clock::now();
   std::vector<double> ordinary, insertion;
-  for (int k = 0; k < total; ++k) {
+  for (int k = 0; k < total && frames_after_applied < 5; ++k) {
     const SE2 T_world_cam = truth * calibration.T_base_cam;
     const FrameFeatures view = ProceduralView(T_world_cam, 7000 + static_cast<std::uint64_t>(k));
     const std::size_t map_before = closer.map().size();
@@ -241,17 +286,24 @@ LoopRun RunSquareLoop(int n, int graph_apply_delay_frames) {
     const LoopCloserResult r = closer.Process(view, odom, TrackStatus::kOk, static_cast<TimestampNs>(k) * 33333333LL);
     const double ms = ThreadCpuMs() - start;
     const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall_start).count();
+    if (frames_after_applied >= 0) ++frames_after_applied;
     if (r.loop_closed && k >= 4 * side && !closed) {
       closed = true;
       run.closing_frame_ms = ms;
+    } else if (closed && !run.optimized) {
+      run.max_after_wall_ms = std::max(run.max_after_wall_ms, wall_ms);
     }
-    if (r.graph_optimized) {
+    if (r.graph_optimized && !run.optimized) {
       run.optimized = true;
-      run.applied_frame_ms = wall_ms;
+      frames_after_applied = 0;
+      run.applied_frame_ms = ms;
+      run.applied_frame_wall_ms = wall_ms;
+      run.solve_ms = r.graph_solve_ms;
+      run.solve_frames = r.graph_solve_frames;
       run.error_after_mm = (r.T_world_base.translation_mm() - truth.translation_mm()).norm();
     } else if (closer.map().size() > map_before) {
       insertion.push_back(ms);
-    } else {
+    } else if (!closed) {
       ordinary.push_back(ms);
     }
     // Next pose: along the leg; a 90 degree turn at each corner.
@@ -301,8 +353,9 @@ void RunSessionMap(const char* label, double travel_mm) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int repeats = 5, max_keyframes = 10000;
+  int repeats = 5, max_keyframes = 11000;
   bool skip_render = false;
+  std::string cache_dir;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--repeats") == 0 && i + 1 < argc) {
       repeats = std::atoi(argv[++i]);
@@ -310,8 +363,10 @@ int main(int argc, char** argv) {
       max_keyframes = std::atoi(argv[++i]);
     } else if (std::strcmp(argv[i], "--skip-render") == 0) {
       skip_render = true;
+    } else if (std::strcmp(argv[i], "--cache") == 0 && i + 1 < argc) {
+      cache_dir = argv[++i];
     } else {
-      std::fprintf(stderr, "usage: %s [--repeats N] [--max-keyframes N] [--skip-render]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--repeats N] [--max-keyframes N] [--skip-render] [--cache DIR]\n", argv[0]);
       return 2;
     }
   }
@@ -323,19 +378,19 @@ int main(int argc, char** argv) {
   if (!skip_render) {
     const CameraCalibration full = testing::ThesisCalibration();
     const CameraCalibration calibrations[] = {full, HalfResolution(full)};
-    std::vector<std::vector<std::vector<double>>> results;
-    std::vector<std::vector<double>> track_ms(2);
+    std::vector<std::vector<KindTimes>> results;
+    std::vector<std::vector<double>> track_ms(2), track_wall_ms(2);
     std::vector<double> features(2);
     for (int c = 0; c < 2; ++c) {
       std::fprintf(stderr, "rendering and tracking %d frames at %dx%d...\n", kDriveFrames, calibrations[c].image_width,
                    calibrations[c].image_height);
-      const std::vector<RecordedFrame> frames = RecordDrive(calibrations[c], &track_ms[c]);
+      const std::vector<RecordedFrame> frames = RecordDrive(calibrations[c], cache_dir, &track_ms[c], &track_wall_ms[c]);
       std::vector<double> counts;
       for (const RecordedFrame& f : frames)
         if (f.status != TrackStatus::kLost) counts.push_back(static_cast<double>(f.features.size()));
       features[c] = Quantile(counts, 0.5);
-      std::vector<std::vector<double>> by_kind;
-      ReplayDrive(calibrations[c], frames, repeats, &by_kind);
+      std::vector<KindTimes> by_kind;
+      ReplayDrive(calibrations[c], frames, track_ms[c], track_wall_ms[c], repeats, &by_kind);
       results.push_back(by_kind);
     }
     std::printf("<!-- bench_loop -->\n");
@@ -347,35 +402,70 @@ int main(int argc, char** argv) {
                 Quantile(track_ms[0], 0.5), Quantile(track_ms[0], 1.0), track_ms[0].size(), Quantile(track_ms[1], 0.5),
                 Quantile(track_ms[1], 1.0), track_ms[1].size());
     for (int k = 0; k < kNumKinds; ++k) {
-      std::printf("| %s | %.3f | %.3f | %zu | %.3f | %.3f | %zu |\n", kKinds[k], Quantile(results[0][k], 0.5),
-                  Quantile(results[0][k], 1.0), results[0][k].size(), Quantile(results[1][k], 0.5),
-                  Quantile(results[1][k], 1.0), results[1][k].size());
+      const std::vector<double>& a = results[0][k].closer_ms;
+      const std::vector<double>& b = results[1][k].closer_ms;
+      std::printf("| %s | %.3f | %.3f | %zu | %.3f | %.3f | %zu |\n", kKinds[k], Quantile(a, 0.5), Quantile(a, 1.0),
+                  a.size(), Quantile(b, 0.5), Quantile(b, 1.0), b.size());
+    }
+    // Issue #8: "loop closure and relocalization frames no slower than 2x a relative frame". The whole frame on the
+    // caller's thread (FrameTracker::Track + LoopCloser::Process) of each kind against the median of the ordinary
+    // relative frames, thread CPU and wall.
+    for (int clock = 0; clock < 2; ++clock) {
+      std::printf("\n<!-- bench_loop -->\n");
+      std::printf("Whole frame on the caller's thread (Track + Process), %s ms, and its ratio to the median ordinary "
+                  "relative frame (target <= 2.0)\n\n",
+                  clock == 0 ? "thread CPU" : "wall");
+      std::printf("| frame kind | 1288x964 median | max | ratio median | ratio max | 644x482 median | max | ratio median "
+                  "| ratio max |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+      double reference[2];
+      for (int c = 0; c < 2; ++c)
+        reference[c] = Quantile(clock == 0 ? results[c][0].frame_cpu_ms : results[c][0].frame_wall_ms, 0.5);
+      for (int k = 0; k < kNumKinds; ++k) {
+        std::printf("| %s |", kKinds[k]);
+        for (int c = 0; c < 2; ++c) {
+          const std::vector<double>& v = clock == 0 ? results[c][k].frame_cpu_ms : results[c][k].frame_wall_ms;
+          if (v.empty() || reference[c] <= 0.0) {
+            std::printf(" - | - | - | - |");
+            continue;
+          }
+          std::printf(" %.2f | %.2f | %.2f | %.2f |", Quantile(v, 0.5), Quantile(v, 1.0), Quantile(v, 0.5) / reference[c],
+                      Quantile(v, 1.0) / reference[c]);
+        }
+        std::printf("\n");
+      }
     }
     std::printf("\n");
     std::fflush(stdout);
   }
 
+  if (max_keyframes < 100) return 0;
   std::printf("<!-- bench_loop -->\n");
-  std::printf("Pose-graph loop closure against map size (procedural floor, square loop, 640x480 test camera), thread "
-              "CPU ms\n\n");
-  std::printf("graph_apply_delay_frames 0 is the solve in the closing frame (as before); 15 (the default) is the solve on "
-              "the worker thread, applied 15 frames later (frames after the closure paced at 30 fps; the applying "
-              "frame's wall time includes any wait for the solve).\n\n");
+  std::printf("Pose-graph loop closure against map size (procedural floor, square loop, 640x480 test camera), ms\n\n");
+  std::printf("Policies: delay 0 is the solve in the closing frame; delay 15 / max wait 0 is the solve on the worker "
+              "thread with the 15th frame waiting for it (deterministic, the session-2 default); delay 15 / max wait "
+              "300 (the default) applies it in the first frame from the 15th that finds it finished, never waiting. "
+              "Frames after the closure paced at 30 fps. solve ms: the solver's time (worker thread); frames: closure "
+              "to application; max frame wall ms: the slowest frame between closure and application.\n\n");
   std::printf("| keyframes | map MiB | bytes per keyframe | ordinary frame median | keyframe insertion median | "
-              "graph_apply_delay_frames | closing frame CPU ms | applying frame wall ms | solved | pose error after mm |\n"
-              "|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n");
-  for (int n : {100, 1000, 10000}) {
+              "delay / max wait | closing frame CPU ms | solve ms | frames | applying frame CPU ms | applying frame "
+              "wall ms | max frame wall ms meanwhile | solved | pose error after mm |\n"
+              "|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---:|\n");
+  const std::pair<int, int> policies[] = {{0, 0}, {15, 0}, {15, LoopCloserOptions().graph_apply_max_wait_frames}};
+  for (int n : {100, 1000, 10000, 11000}) {
     if (n > max_keyframes) break;
-    for (int delay : {0, 15}) {
-      const LoopRun run = RunSquareLoop(n, delay);
-      std::printf("| %zu | %.1f | %.0f | %.3f | %.3f | %d | %.2f | %.2f | %s | %.3f |\n", run.keyframes,
-                  run.map_bytes / 1048576.0, run.keyframes ? static_cast<double>(run.map_bytes) / run.keyframes : 0.0,
-                  run.ordinary_median_ms, run.insertion_median_ms, delay, run.closing_frame_ms, run.applied_frame_ms,
-                  run.optimized ? "yes" : "no", run.error_after_mm);
+    for (const auto& [delay, max_wait] : policies) {
+      const LoopRun run = RunSquareLoop(n, delay, max_wait);
+      std::printf("| %zu | %.1f | %.0f | %.3f | %.3f | %d / %d | %.2f | %.1f | %d | %.2f | %.2f | %.2f | %s | %.3f |\n",
+                  run.keyframes, run.map_bytes / 1048576.0,
+                  run.keyframes ? static_cast<double>(run.map_bytes) / run.keyframes : 0.0, run.ordinary_median_ms,
+                  run.insertion_median_ms, delay, max_wait, run.closing_frame_ms, run.solve_ms, run.solve_frames,
+                  run.applied_frame_ms, run.applied_frame_wall_ms, run.max_after_wall_ms, run.optimized ? "yes" : "no",
+                  run.error_after_mm);
       std::fflush(stdout);
     }
   }
 
+  if (max_keyframes < 100) return 0;
   std::printf("\n<!-- bench_loop -->\n");
   std::printf("Map memory of a 2-hour session (keyframes every 20 mm of new floor, %d features each; "
               "LoopCloserOptions::max_keyframes = %d)\n\n",
