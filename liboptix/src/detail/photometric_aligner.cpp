@@ -533,9 +533,10 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     const double robust_scale = std::max(0.5, 1.4826 * t.abs_residual[mid]);
     const double k = options_.huber_scale * robust_scale;
 
-    // The normal matrix is rebuilt on the first iterations of a level (and on every iteration of the dense level
-    // 0); later iterations keep it. The fixed point sum w J e = 0 does not depend on it, only the step length.
-    const bool rebuild = level == 0 || it < 2;
+    // The normal matrix is rebuilt on the first two iterations of a level (once the robust weights have settled);
+    // later iterations keep it. The fixed point sum w J e = 0 does not depend on it, only the step length (on the
+    // dense level 0 the iteration counts stay the same: bench_speed, issue 8).
+    const bool rebuild = it < 2;
     if (rebuild) A.setZero();
     Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
     double sum2 = 0.0;
