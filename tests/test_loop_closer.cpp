@@ -471,3 +471,54 @@ TEST_CASE("LoopCloser: Rezero moves the world to the current pose and keeps save
   CHECK(r.guidance.on_target);
   CHECK(PositionError(r.T_world_base, expected) < 0.05);
 }
+
+TEST_CASE("LoopCloser: a Rezero while the pose-graph solve runs moves its result into the new frame",
+          "[loop_closer][reset]") {
+  const CameraCalibration calibration = Calibration();
+  test::SyntheticFloor floor(27, 800.0);
+  LoopCloserOptions options;
+  options.graph_apply_delay_frames = 15;
+  options.graph_apply_max_wait_frames = 0;  // applied exactly 15 frames after the closure
+  LoopCloser closer(calibration, options);
+  Drive drive(floor, &closer, calibration);
+  drive.scale_error = 0.003;
+  drive.yaw_bias_rad = DegToRad(0.01);
+  SE2 truth;
+  drive.Step(truth);
+  SE2 saved_truth;
+  for (int side = 0; side < 4; ++side) {
+    drive.Line(&truth, Eigen::Vector2d(0.0, 500.0));
+    if (side == 1) {
+      saved_truth = truth;
+      closer.SavePosition("far corner");
+    }
+    drive.Turn(&truth, kPi / 2, 9);
+  }
+  const double saved_error_before = PositionError(closer.FindPosition("far corner")->T_world_base, saved_truth);
+  // Drive on along the first side until the closing frame starts the solve, then reset at once.
+  bool started = false;
+  for (int i = 0; i < 20 && !started; ++i) {
+    drive.Line(&truth, Eigen::Vector2d(0.0, 10.0), 10.0, [&](const LoopCloserResult& r, const SE2&) {
+      started |= r.graph_solve_started;
+      CHECK_FALSE(r.graph_optimized);
+    });
+  }
+  REQUIRE(started);
+  const SE2 truth_at_reset = truth;
+  closer.Rezero();
+  drive.RestartOdometry();
+  drive.Step(truth);
+  bool optimized = false;
+  for (int i = 0; i < 20; ++i) {
+    drive.Line(&truth, Eigen::Vector2d(0.0, 10.0), 10.0,
+               [&](const LoopCloserResult& r, const SE2&) { optimized |= r.graph_optimized; });
+  }
+  CHECK(optimized);
+  // In the new frame the saved position is where the truth has it as seen from the reset pose, corrected.
+  const double saved_error_after =
+      PositionError(closer.FindPosition("far corner")->T_world_base, truth_at_reset.inverse() * saved_truth);
+  INFO("saved position error before " << saved_error_before << " mm, after " << saved_error_after << " mm");
+  CHECK(saved_error_before > 3.0);
+  CHECK(saved_error_after < 0.5 * saved_error_before);
+  CHECK(PositionError(drive.last().T_world_base, truth_at_reset.inverse() * truth) < 1.0);
+}

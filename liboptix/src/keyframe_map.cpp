@@ -173,8 +173,10 @@ int KeyframeMap::Add(Keyframe keyframe) {
 
 void KeyframeMap::SetPose(int id, const SE2& T_world_base) {
   const int index = index_of_.at(id);
-  UnindexSpatially(index);
   keyframes_[index].T_world_base = T_world_base;
+  // A pose-graph correction moves most keyframes by far less than a cell: re-index only those that change cell.
+  if (CellKey(CameraPosition(keyframes_[index])) == cell_of_[index]) return;
+  UnindexSpatially(index);
   IndexSpatially(index);
 }
 

@@ -23,7 +23,7 @@ struct Verification {
 // A pose-graph solve running on a worker thread: input copied at launch, result applied between frames.
 struct GraphSolution {
   bool usable = false;
-  std::unordered_map<int, SE2> poses;  // optimized node poses (when usable)
+  std::vector<std::pair<int, SE2>> poses;  // optimized node poses in the order of the input (when usable)
   double solve_ms = 0.0;               // PoseGraphSummary::solve_time_ms
 };
 
@@ -32,7 +32,8 @@ struct GraphJob {
   long started_at_frame = 0;
   long apply_at_frame = 0;  // applied by the first Process() of this frame count or later that finds it finished
   long wait_at_frame = 0;   // ... and by this frame at the latest (waiting for it)
-  SE2 T_newworld_solveworld;  // a Rezero() while the solve ran: maps its (old) world frame into the current one
+  bool rezeroed = false;      // a Rezero() while the solve ran: T_newworld_solveworld maps its (old) world frame
+  SE2 T_newworld_solveworld;  // into the current one
 };
 
 // Solves a copy of the graph (no shared state: safe on any thread).
@@ -48,7 +49,7 @@ GraphSolution SolveGraph(std::vector<std::pair<int, SE2>> nodes, int fixed_id, s
   solution.solve_ms = summary.solve_time_ms;
   if (summary.usable) {
     solution.poses.reserve(nodes.size());
-    for (const auto& node : nodes) solution.poses.emplace(node.first, graph.node(node.first));
+    for (const auto& node : nodes) solution.poses.emplace_back(node.first, graph.node(node.first));
   }
   return solution;
 }
@@ -330,18 +331,29 @@ struct LoopCloser::Impl {
     GraphSolution solution = job->result.get();
     const long started_at_frame = job->started_at_frame;
     const SE2 T_newworld_solveworld = job->T_newworld_solveworld;
+    const bool rezeroed = job->rezeroed;
     job.reset();
     const bool usable = solution.usable;
-    std::unordered_map<int, SE2>& poses = solution.poses;
-    for (auto& entry : poses) entry.second = T_newworld_solveworld * entry.second;
+    std::vector<std::pair<int, SE2>>& poses = solution.poses;
+    if (rezeroed)
+      for (auto& entry : poses) entry.second = T_newworld_solveworld * entry.second;
     if (usable) {
+      // The solve's nodes are the map's keyframes at its launch, in map order (the map only appends), so node i is
+      // keyframe i; keyframes added since then follow them.
+      const std::vector<Keyframe>& keyframes = map.keyframes();
+      auto solved = [&](std::size_t i) {
+        return i < poses.size() && i < keyframes.size() && poses[i].first == keyframes[i].id;
+      };
       SE2 D;
-      const auto anchor = poses.find(anchor_keyframe);
-      if (anchor != poses.end() && map.Contains(anchor_keyframe))
-        D = anchor->second * map.keyframe(anchor_keyframe).T_world_base.inverse();
-      for (const Keyframe& k : map.keyframes()) {
-        const auto it = poses.find(k.id);
-        map.SetPose(k.id, it != poses.end() ? it->second : D * k.T_world_base);
+      for (std::size_t i = 0; i < keyframes.size() && i < poses.size(); ++i) {
+        if (keyframes[i].id == anchor_keyframe && solved(i)) {
+          D = poses[i].second * keyframes[i].T_world_base.inverse();
+          break;
+        }
+      }
+      for (std::size_t i = 0; i < keyframes.size(); ++i) {
+        const SE2 pose = solved(i) ? poses[i].second : D * keyframes[i].T_world_base;
+        map.SetPose(keyframes[i].id, pose);
       }
       for (SavedPosition& s : saved)
         if (s.keyframe_id >= 0 && map.Contains(s.keyframe_id)) s.T_world_base = map.keyframe(s.keyframe_id).T_world_base;
@@ -708,7 +720,10 @@ void LoopCloser::Rezero() {
   // New world and new odometry frame: both have the last processed base pose at their origin.
   const SE2 T_newworld_oldworld = s.have_frame ? s.last_T_world_base.inverse() : SE2();
   // A solve in flight was set up in the old world frame: its result is moved into the new one when applied.
-  if (s.job) s.job->T_newworld_solveworld = T_newworld_oldworld * s.job->T_newworld_solveworld;
+  if (s.job) {
+    s.job->T_newworld_solveworld = T_newworld_oldworld * s.job->T_newworld_solveworld;
+    s.job->rezeroed = true;
+  }
   const SE2 T_newodom_oldodom = s.have_frame ? s.last_T_odom_base.inverse() : SE2();
   for (const Keyframe& k : s.map.keyframes()) s.map.SetPose(k.id, T_newworld_oldworld * k.T_world_base);
   for (SavedPosition& p : s.saved) p.T_world_base = T_newworld_oldworld * p.T_world_base;
