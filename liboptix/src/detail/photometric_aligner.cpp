@@ -283,6 +283,14 @@ void PhotometricAligner::BuildDenseTemplate() {
   cv::Sobel(smooth, gy_, CV_32F, 0, 1, 1, 0.5);
   const int block = options_.block_px;
   const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
+  // At most pixels_per_block per block: reserved once (a growing vector of 64-byte rows copies megabytes).
+  const std::size_t most = static_cast<std::size_t>(key_rectified.rows / block + 1) *
+                           static_cast<std::size_t>(key_rectified.cols / block + 1) *
+                           static_cast<std::size_t>(options_.pixels_per_block);
+  t.x.reserve(most);
+  t.y.reserve(most);
+  t.value.reserve(most);
+  t.jacobian.reserve(most);
   // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot
   // (-1) in the normalized one: those bad pixels, dilated by 3x3 (the selection loop stays one pixel inside the
   // image, so the border never matters).
@@ -358,6 +366,12 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
   const double focal_l = focal_px_ / scale;
   const double min_g = options_.min_gradient;
   const int rows = source->rows, cols = source->cols;
+  const std::size_t most = static_cast<std::size_t>(rows / block + 1) * static_cast<std::size_t>(cols / block + 1) *
+                           static_cast<std::size_t>(per_block);
+  t.x.reserve(most);
+  t.y.reserve(most);
+  t.value.reserve(most);
+  t.jacobian.reserve(most);
   for (int by = 1; by + 1 < rows; by += block) {
     for (int bx = 1; bx + 1 < cols; bx += block) {
       const int y_end = std::min(by + block, rows - 1), x_end = std::min(bx + block, cols - 1);
