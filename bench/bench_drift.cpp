@@ -17,6 +17,9 @@
 //                    [--seeds "1 2 3"] [--floor-window MM]
 // --seeds: disturbance seeds (floor wave phases, wobble, hot spots, drape side); one table row per seed.
 // --floor-window: FrameTrackerOptions::floor_mean_window_mm (0: the distance chain anchored at the first frame).
+// --disturbances "wave tilt wobble blur flicker hotspots": the disturbances of realistic / occluded that are on
+//   (default all; "none": sensor noise only), for error-budget runs; the condition is labelled e.g.
+//   realistic[wobble].
 // --variants "anchored tilt-on anchored+tilt-on": extra optix trackers on the same frames, rows "optix:<variant>"
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt).
 // Defaults keep the run to a few minutes on a laptop core: 644x482, 8 fps, 60 mm/s, 400 mm paths.
@@ -56,7 +59,16 @@ struct Args {
   std::vector<std::uint64_t> seeds = {1};
   std::vector<std::string> variants;  // extra optix trackers on the same frames
   double floor_window_mm = FrameTrackerOptions().floor_mean_window_mm;
+  // Disturbances of the realistic / occluded conditions that are on (--disturbances; error budget runs).
+  std::vector<std::string> disturbances = {"wave", "tilt", "wobble", "blur", "flicker", "hotspots"};
+  bool disturbances_subset = false;
 };
+
+bool Has(const std::vector<std::string>& list, const std::string& word) {
+  for (const std::string& w : list)
+    if (w == word) return true;
+  return false;
+}
 
 std::vector<std::string> Split(const std::string& text) {
   std::istringstream in(text);
@@ -116,6 +128,16 @@ bool Parse(int argc, char** argv, Args* args) {
         std::cerr << "bench_drift: --floor-window must be >= 0\n";
         return false;
       }
+    } else if (flag == "--disturbances") {
+      args->disturbances = Split(value);
+      args->disturbances_subset = true;
+      for (const std::string& d : args->disturbances) {
+        if (!Has({"wave", "tilt", "wobble", "blur", "flicker", "hotspots", "none"}, d)) {
+          std::cerr << "bench_drift: unknown disturbance " << d
+                    << " (wave, tilt, wobble, blur, flicker, hotspots, none)\n";
+          return false;
+        }
+      }
     } else if (flag == "--threads") {
       args->threads = std::atoi(value.c_str());
     } else {
@@ -148,7 +170,8 @@ int main(int argc, char** argv) {
     std::cerr << "usage: bench_drift [--size WxH] [--fps F] [--speed MM_S] [--length MM] [--patterns \"a b\"]\n"
                  "                   [--textures \"a b\"] [--conditions \"clean realistic occluded\"] [--threads N]\n"
                  "                   [--estimate-tilt on|off] [--seeds \"1 2\"] [--floor-window MM]\n"
-                 "                   [--variants \"anchored tilt-on\"]\n";
+                 "                   [--variants \"anchored tilt-on\"]\n"
+                 "                   [--disturbances \"wave tilt wobble blur flicker hotspots\"]\n";
     return 2;
   }
   const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::MildBarrelDistortion());
@@ -216,16 +239,28 @@ int main(int argc, char** argv) {
           if (condition == "clean") {
             render.max_time_samples = 1;
           } else if (condition == "realistic" || condition == "occluded") {
-            dist_options.floor.wave_amplitude_mm = 0.8;
-            dist_options.tilt.static_tilt_deg = 0.7;
-            dist_options.tilt.wobble_amplitude_deg = 0.15;
-            dist_options.lighting.flicker_amplitude = 0.05;
-            dist_options.lighting.hot_spots = 2;
+            const std::vector<std::string>& on = args.disturbances;
+            if (Has(on, "wave")) dist_options.floor.wave_amplitude_mm = 0.8;
+            if (Has(on, "tilt")) dist_options.tilt.static_tilt_deg = 0.7;
+            if (Has(on, "wobble")) dist_options.tilt.wobble_amplitude_deg = 0.15;
+            if (Has(on, "flicker")) dist_options.lighting.flicker_amplitude = 0.05;
+            if (Has(on, "hotspots")) dist_options.lighting.hot_spots = 2;
             if (condition == "occluded") dist_options.occlusion.drape_fraction = 0.3;
-            exposure_s = 0.003;
+            if (Has(on, "blur")) {
+              exposure_s = 0.003;
+            } else {
+              render.max_time_samples = 1;
+            }
           } else {
             std::cerr << "bench_drift: unknown condition " << condition << "\n";
             return 2;
+          }
+          std::string condition_label = condition;
+          if (args.disturbances_subset && condition != "clean") {
+            condition_label += "[";
+            for (std::size_t i = 0; i < args.disturbances.size(); ++i)
+              condition_label += (i ? "+" : "") + args.disturbances[i];
+            condition_label += "]";
           }
           const sim::Disturbances disturbances(dist_options, nominal, path, *texture);
           const CameraCalibration& calibration = disturbances.static_calibration();
@@ -284,11 +319,11 @@ int main(int argc, char** argv) {
             char rot[32] = "n/a";
             if (has_rotation) std::snprintf(rot, sizeof(rot), "%.3f", e.rotation_drift_pct);
             std::printf("| %s | %s | %s | %llu | %s | %.0f | %.0f | %.4f | %s | %.3f | %.4f | %d | %d | %d | %.1f |\n",
-                        pattern.c_str(), texture_name.c_str(), condition.c_str(), static_cast<unsigned long long>(seed),
+                        pattern.c_str(), texture_name.c_str(), condition_label.c_str(), static_cast<unsigned long long>(seed),
                         labels[m].c_str(), e.path_length_mm, e.cumulative_rotation_deg, e.translation_drift_pct, rot,
                         e.final_translation_error_mm, e.final_rotation_error_deg, results[m].lost, results[m].degraded,
                         results[m].keyframes, results[m].frames / results[m].track_s);
-            Worst& w = worst_of(condition + " / " + labels[m]);
+            Worst& w = worst_of(condition_label + " / " + labels[m]);
             w.trans = std::max(w.trans, e.translation_drift_pct);
             if (has_rotation) w.rot = std::max(w.rot, e.rotation_drift_pct);
             w.lost += results[m].lost;

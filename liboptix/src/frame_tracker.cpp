@@ -2,6 +2,7 @@
 #include "optix/frame_tracker.hpp"
 
 #include "detail/floor_scale_estimator.hpp"
+#include "detail/keyframe_tilt.hpp"
 #include "detail/photometric_aligner.hpp"
 #include "detail/planar_motion.hpp"
 #include "optix/rectifier.hpp"
@@ -80,6 +81,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
     return fail("floor_mean_window_mm must be >= 0");
   if (!finite_positive(max_floor_distance_change_mm)) return fail("max_floor_distance_change_mm must be > 0");
   if (!finite_positive(max_tilt_change_deg)) return fail("max_tilt_change_deg must be > 0");
+  if (!finite_positive(tilt_wobble_deg)) return fail("tilt_wobble_deg must be > 0");
+  if (!finite_positive(homography_noise_px)) return fail("homography_noise_px must be > 0");
   if (min_inliers < 3) return fail("min_inliers must be >= 3");
   if (ok_inliers < min_inliers) return fail("ok_inliers must be >= min_inliers");
   if (!finite_positive(max_ok_residual_px)) return fail("max_ok_residual_px must be > 0");
@@ -133,6 +136,7 @@ struct FrameTracker::Impl {
 
   // Tracking state.
   detail::FloorScaleEstimator floor_scale{detail::FloorScaleEstimatorOptions{}};  // set in the constructor
+  detail::KeyframeTiltChain tilt_chain;  // set in the constructor
   bool has_keyframe = false;
   FrameFeatures key_features;
   double key_floor_distance_mm = 0.0;
@@ -230,6 +234,7 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
   floor_scale_options.mean_window_mm = options.floor_mean_window_mm;
   floor_scale_options.max_change_mm = options.max_floor_distance_change_mm;
   s.floor_scale = detail::FloorScaleEstimator(floor_scale_options);
+  s.tilt_chain = detail::KeyframeTiltChain(DegToRad(options.tilt_wobble_deg));
   s.ResetState();
 }
 
@@ -597,7 +602,8 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     if (result.num_features < 2 * options.min_inliers)
       return lose("too few features (" + std::to_string(result.num_features) + " < " +
                   std::to_string(2 * options.min_inliers) + ")");
-    MakeKeyframe(rectified, floor_scale.Start(), Eigen::Vector2d::Zero());
+    tilt_chain.Reset();
+    MakeKeyframe(rectified, floor_scale.Start(), tilt_chain.tilt_rad());
     prev_t_ns = t_ns;
     lost_frames = 0;
     result.status = TrackStatus::kOk;
@@ -649,7 +655,9 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     const bool trackable = result.num_features >= 2 * options.min_inliers;
     if (trackable && lost_frames >= 2) {
       // Re-acquire: the keyframe is out of reach; restart from this frame, holding the pose.
-      MakeKeyframe(rectified, floor_scale.AddKeyframe(prev_floor_distance_mm, 0.0), prev_tilt_rad);
+      tilt_chain.Next(prev_tilt_rad, tilt_chain.sigma_rad());
+      MakeKeyframe(rectified, floor_scale.AddKeyframe(prev_floor_distance_mm, 0.0),
+                   options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : prev_tilt_rad);
       prev_t_ns = t_ns;
       lost_frames = 0;
       last_step.reset();
@@ -671,6 +679,8 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   // 2. Photometric refinement against the keyframe and the floor geometry it implies.
   double cur_floor_distance_mm = key_floor_distance_mm;
   Eigen::Vector2d cur_tilt_rad = key_tilt_rad;
+  std::optional<Eigen::Matrix3d> refined_H_key_cur;  // accepted level-0 homography (keyframe tilt fit)
+  detail::PlanarMotion refined_motion;
   if (options.photometric_refinement && aligner.has_template()) {
     const Stopwatch watch;
     detail::PlanarMotion init;
@@ -699,6 +709,8 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
         T_key_cur = T_photo;
         cur_floor_distance_mm = d_mm;
         cur_tilt_rad = motion.tilt_cur_rad;
+        refined_H_key_cur = H_key_cur;
+        refined_motion = motion;
         if (aligned.inlier_fraction < 0.6)
           degraded.push_back("photometric inliers " + std::to_string(static_cast<int>(100 * aligned.inlier_fraction)) +
                              " %");
@@ -723,7 +735,31 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   result.status = degraded.empty() ? TrackStatus::kOk : TrackStatus::kDegraded;
   for (std::size_t i = 0; i < degraded.size(); ++i) result.reason += (i ? "; " : "") + degraded[i];
 
-  // 4. Motion since the previous non-lost frame, velocity prior, keyframe switch.
+  // 4. Keyframe switch ahead: the absolute tilts of the keyframe and of this frame, fitted jointly to the
+  //    refined homography (keyframe_tilt.hpp). The new keyframe starts from that fit's tilt and distance; this
+  //    frame's motion stays the one measured with the keyframe's tilt (the joint fit's absolute-tilt noise,
+  //    ~0.01 deg per pair, would move its yaw by ~0.003 deg), so a wrong tilt biases one keyframe, not the chain.
+  const bool switching =
+      Overlap(T_key_cur) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
+  double cur_tilt_sigma_rad = tilt_chain.sigma_rad();
+  if (switching && options.estimate_keyframe_tilt && refined_H_key_cur) {
+    const detail::JointTiltFit joint = detail::FitPlanarMotionJointTilt(
+        *refined_H_key_cur, key_tilt_rad, tilt_chain.sigma_rad(), refined_motion, half_extent, focal_px,
+        options.homography_noise_px, options.estimate_floor_distance, options.estimate_tilt);
+    const SE2 T_joint = detail::PlanarMotionToFloor(joint.motion, key_floor_distance_mm);
+    const double d_mm = joint.motion.sigma * key_floor_distance_mm;
+    const bool plausible = joint.success &&
+                           std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
+                           joint.motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg) &&
+                           difference_px(T_joint, T_key_cur) <= options.photometric_max_correction_px;
+    if (plausible) {
+      cur_floor_distance_mm = d_mm;
+      cur_tilt_rad = joint.motion.tilt_cur_rad;
+      cur_tilt_sigma_rad = joint.tilt_cur_sigma_rad;
+    }
+  }
+
+  // 5. Motion since the previous non-lost frame, velocity prior, keyframe switch.
   result.T_prev_cur = T_key_prev.inverse() * T_key_cur;
   result.T_key_cur = T_key_cur;
   result.floor_distance_mm = cur_floor_distance_mm;
@@ -734,13 +770,13 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   prev_floor_distance_mm = cur_floor_distance_mm;
   prev_tilt_rad = cur_tilt_rad;
   lost_frames = 0;
-  const double overlap = Overlap(T_key_cur);
-  const bool few_inliers = result.num_inliers < options.keyframe_min_inliers;
-  if (overlap < options.keyframe_min_overlap || few_inliers) {
-    // Floor distance: the chain re-referenced to the calibration as the mean (floor_scale_estimator.hpp).
+  if (switching) {
+    // Floor distance: the chain re-referenced to the calibration as the mean (floor_scale_estimator.hpp). Tilt:
+    // this frame's, pulled toward the calibrated mount (keyframe_tilt.hpp; else by floor_estimate_leak).
+    tilt_chain.Next(cur_tilt_rad, cur_tilt_sigma_rad);
     const double leak = options.floor_estimate_leak;
     MakeKeyframe(rectified, floor_scale.AddKeyframe(cur_floor_distance_mm, T_key_cur.translation_mm().norm()),
-                 (1.0 - leak) * cur_tilt_rad);
+                 options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : Eigen::Vector2d((1.0 - leak) * cur_tilt_rad));
     result.keyframe_changed = true;
   } else {
     T_key_prev = T_key_cur;

@@ -123,8 +123,21 @@ struct FrameTrackerOptions {
   /// this field of view) would add d * 1e-4 per frame.
   bool estimate_tilt = false;
   /// Each keyframe's online tilt is pulled toward the calibration by this fraction (0..1), so the chain of
-  /// keyframe-to-keyframe tilts cannot random-walk away.
+  /// keyframe-to-keyframe tilts cannot random-walk away. Used only with estimate_keyframe_tilt off (with it on,
+  /// the pull comes from tilt_wobble_deg).
   double floor_estimate_leak = 0.05;
+  /// At each keyframe switch, fit the absolute tilt of the keyframe and of the new frame jointly to the
+  /// keyframe-frame homography (all 8 of its parameters), the keyframe's tilt under a prior chained from the
+  /// previous switch. A wrong keyframe tilt e biases each keyframe's scale and yaw by about |t| |e| (t: the
+  /// keyframe step in view widths); the same term (an anisotropic/shear part of the homography, not a
+  /// similarity) makes the absolute tilt observable. See liboptix/src/detail/keyframe_tilt.hpp.
+  bool estimate_keyframe_tilt = true;
+  /// Spread (1 sigma, per axis) of the true camera tilt about the calibrated mount: the prior of the first
+  /// keyframe's tilt and the pull of every new keyframe's tilt toward the calibration, deg; > 0.
+  double tilt_wobble_deg = 0.15;
+  /// Noise of the refined keyframe-frame homography at each point of a 5x5 grid over the view, px; > 0: weighs
+  /// the homography against the tilt prior in the joint fit (larger: the prior counts more).
+  double homography_noise_px = 0.05;
   /// The keyframe chain measures the floor distance relative to the first keyframe; its absolute level is set so
   /// that its mean over the last floor_mean_window_mm of travelled path equals the calibrated distance (the
   /// calibration is the distance above the floor's mean height), mm. 0: anchored at the first keyframe.
