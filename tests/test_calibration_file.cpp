@@ -390,7 +390,7 @@ TEST_CASE("ROS camera_info import, floor keys from the mounting", "[calibration_
                     Catch::StartsWith(path + ": ") && Catch::Contains("floor_distance_mm"));
 }
 
-TEST_CASE("ROS camera_info round trip; block sequences and comments parse", "[calibration_file][ros]") {
+TEST_CASE("ROS camera_info round trip, block sequences and comments parse", "[calibration_file][ros]") {
   TempDir dir;
   CameraCalibration calib = ThesisCalibration();
   calib.camera_matrix(0, 1) = 0.25;  // skew survives

@@ -65,7 +65,7 @@ TEST_CASE("Joint tilt fit recovers the absolute keyframe and frame tilts from a 
   }
 }
 
-TEST_CASE("A wrong keyframe tilt biases the fixed-tilt fit's scale; the joint fit removes it", "[keyframe_tilt]") {
+TEST_CASE("A wrong keyframe tilt biases the fixed-tilt fit's scale, the joint fit removes it", "[keyframe_tilt]") {
   // Straight keyframe step of 0.4 view units with 0.15 deg of unknown keyframe wobble.
   const PlanarMotion truth = Motion(0.0, 1.0, 0.0, 0.4, 0.05, -0.1);
   const Eigen::Vector2d tilt_key = Eigen::Vector2d(0.15, 0.05) * kDeg;

@@ -157,7 +157,7 @@ TEST_CASE("Order independence where it holds: pure translations and pure rotatio
   }
 }
 
-TEST_CASE("Reset returns to the origin; SetPose moves without adding travel", "[pose_accumulator]") {
+TEST_CASE("Reset returns to the origin, SetPose moves without adding travel", "[pose_accumulator]") {
   PoseAccumulator accumulator;
   accumulator.AddBaseMotion(SE2(30.0, 40.0, 0.2));
   REQUIRE(accumulator.distance_mm() == Approx(50.0));

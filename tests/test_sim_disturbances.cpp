@@ -182,7 +182,7 @@ TEST_CASE("drape covers the stated fraction of the valid image, whatever the pos
   CHECK(worst <= 1.0);
 }
 
-TEST_CASE("paper, textureless patches and blood spots lie on the floor; blood appears later", "[sim][disturbances]") {
+TEST_CASE("paper, textureless patches and blood spots lie on the floor, blood appears later", "[sim][disturbances]") {
   const CameraCalibration nominal = ThesisLens(160, 120);
   TextureOptions t;
   t.kind = TextureKind::kTerrazzo;

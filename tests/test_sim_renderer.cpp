@@ -245,7 +245,7 @@ TEST_CASE("invalid render options are rejected with the field name", "[sim][rend
   CHECK_THROWS_AS(RenderFrame(grey, bad, SE2(), SE2(), RenderOptions(), 1), std::invalid_argument);
 }
 
-TEST_CASE("motion blur smears along the motion; interleaved sampling matches the full product", "[sim][renderer]") {
+TEST_CASE("motion blur smears along the motion, interleaved sampling matches the full product", "[sim][renderer]") {
   const CameraCalibration calib = MildLens();
   const FloorCamera camera(calib);
   Eigen::Vector2d p_cam;

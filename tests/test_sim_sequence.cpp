@@ -71,7 +71,7 @@ std::vector<TruthRow> ReadTruth(const fs::path& path) {
 
 }  // namespace
 
-TEST_CASE("same options give byte-identical directories; another seed differs", "[sim][sequence]") {
+TEST_CASE("same options give byte-identical directories, another seed differs", "[sim][sequence]") {
   const fs::path a = "sim_sequence_a", b = "sim_sequence_b", c = "sim_sequence_c";
   for (const auto& p : {a, b, c}) fs::remove_all(p);
   SequenceOptions o = SmallSequence();

@@ -109,7 +109,7 @@ TEST_CASE("no repetition over several metres", "[sim][texture]") {
   }
 }
 
-TEST_CASE("photo texture tiles the image in world units; a bad file names itself", "[sim][texture]") {
+TEST_CASE("photo texture tiles the image in world units, a bad file names itself", "[sim][texture]") {
   cv::Mat photo(20, 30, CV_8U);
   for (int r = 0; r < photo.rows; ++r)
     for (int c = 0; c < photo.cols; ++c) photo.at<unsigned char>(r, c) = static_cast<unsigned char>((r * 7 + c * 3) % 256);
