@@ -304,10 +304,15 @@ TEST_CASE("LoopCloser: loop closure corrects the trajectory and later saved posi
   // that frame waits for it, no timing dependence); and applied by the first frame from the 15th that finds it
   // finished (the default policy, here with a maximum wait of 1 frame so the test knows where it ends).
   LoopCloserOptions options;
-  const auto [delay, max_wait] = GENERATE(std::make_pair(0, 0), std::make_pair(15, 0), std::make_pair(15, 1));
+  // The last variant writes the solved map 7 keyframes per frame (a map of 10,000 would be written in 10 frames).
+  const auto [delay, max_wait, per_frame] =
+      GENERATE(std::make_tuple(0, 0, 1000), std::make_tuple(15, 0, 1000), std::make_tuple(15, 1, 1000),
+               std::make_tuple(15, 0, 7));
   options.graph_apply_delay_frames = delay;
   options.graph_apply_max_wait_frames = max_wait;
-  INFO("graph_apply_delay_frames " << delay << ", graph_apply_max_wait_frames " << max_wait);
+  options.graph_apply_keyframes_per_frame = per_frame;
+  INFO("graph_apply_delay_frames " << delay << ", graph_apply_max_wait_frames " << max_wait
+                                   << ", graph_apply_keyframes_per_frame " << per_frame);
   LoopCloser closer(calibration, options);
   Drive drive(floor, &closer, calibration);
   drive.scale_error = 0.003;
@@ -378,6 +383,10 @@ TEST_CASE("LoopCloser: misuse and options", "[loop_closer]") {
   options.graph_apply_max_wait_frames = -1;
   CHECK_FALSE(options.IsValid(&error));
   CHECK(error.find("graph_apply_max_wait_frames") != std::string::npos);
+  options = LoopCloserOptions();
+  options.graph_apply_keyframes_per_frame = -1;
+  CHECK_FALSE(options.IsValid(&error));
+  CHECK(error.find("graph_apply_keyframes_per_frame") != std::string::npos);
 
   LoopCloser closer(calibration, LoopCloserOptions());
   CHECK_THROWS_AS(closer.SavePosition("x"), std::logic_error);  // no frame yet

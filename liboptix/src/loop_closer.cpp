@@ -103,6 +103,7 @@ bool LoopCloserOptions::IsValid(std::string* error) const {
   if (!pose_graph.IsValid(&sub)) return fail("pose_graph: " + sub);
   if (graph_apply_delay_frames < 0) return fail("graph_apply_delay_frames must be >= 0");
   if (graph_apply_max_wait_frames < 0) return fail("graph_apply_max_wait_frames must be >= 0");
+  if (graph_apply_keyframes_per_frame < 0) return fail("graph_apply_keyframes_per_frame must be >= 0");
   if (max_keyframes < 0) return fail("max_keyframes must be >= 0");
   if (relocalization_max_verifications < 1) return fail("relocalization_max_verifications must be >= 1");
   return true;
@@ -145,6 +146,11 @@ struct LoopCloser::Impl {
   // current pose with it.
   int anchor_keyframe = -1;
   std::unique_ptr<GraphJob> job;  // pose-graph solve in flight
+  // A solved graph still being written into the map (graph_apply_keyframes_per_frame per frame): the target pose
+  // of every map keyframe by map index; those from pending_next on are not written yet. KeyframePose() reads
+  // through it, so matching never sees a half-corrected map.
+  std::vector<SE2> pending_poses;
+  std::size_t pending_next = 0;
   bool optimize_again = false;    // a loop edge disagreed while a solve was in flight
   // Scratch reused from frame to frame (no allocation in the steady state).
   FrameFeatures stored_scratch;
@@ -291,11 +297,33 @@ struct LoopCloser::Impl {
     if (MapFull()) return false;
     const Eigen::Vector2d cam = (T_world_base * T_base_cam).translation_mm();
     for (const KeyframeCandidate& c : map.QueryNear(cam, options.keyframe_spacing_mm)) {
-      if (YawDistanceRad(map.keyframe(c.id).T_world_base, T_world_base) < DegToRad(options.keyframe_spacing_deg))
+      if (YawDistanceRad(KeyframePose(c.id), T_world_base) < DegToRad(options.keyframe_spacing_deg))
         return false;
     }
     return true;
   }
+
+  // The pose of keyframe id (known) as the LoopCloser uses it: the solved pose while it waits to be written.
+  SE2 KeyframePose(int id) const {
+    const int index = map.IndexOf(id);
+    if (index >= 0 && static_cast<std::size_t>(index) >= pending_next &&
+        static_cast<std::size_t>(index) < pending_poses.size())
+      return pending_poses[index];
+    return map.keyframe(id).T_world_base;
+  }
+
+  // Writes up to max_count pending solved poses into the map (max_count 0: all).
+  void WritePending(std::size_t max_count) {
+    const std::vector<Keyframe>& keyframes = map.keyframes();
+    const std::size_t end =
+        max_count == 0 ? pending_poses.size() : std::min(pending_poses.size(), pending_next + max_count);
+    for (; pending_next < end; ++pending_next) map.SetPose(keyframes[pending_next].id, pending_poses[pending_next]);
+    if (pending_next >= pending_poses.size()) {
+      pending_poses.clear();
+      pending_next = 0;
+    }
+  }
+  void FlushPending() { WritePending(0); }
 
   // Starts a pose-graph solve over the whole map (on a worker thread unless graph_apply_delay_frames is 0, then
   // solved and applied at once). A solve already in flight is followed by another one when it is applied.
@@ -307,7 +335,10 @@ struct LoopCloser::Impl {
     }
     std::vector<std::pair<int, SE2>> nodes;
     nodes.reserve(map.size());
-    for (const Keyframe& k : map.keyframes()) nodes.emplace_back(k.id, k.T_world_base);
+    const std::vector<Keyframe>& keyframes = map.keyframes();
+    for (std::size_t i = 0; i < keyframes.size(); ++i)
+      nodes.emplace_back(keyframes[i].id,
+                         i >= pending_next && i < pending_poses.size() ? pending_poses[i] : keyframes[i].T_world_base);
     const int fixed = map.keyframes().front().id;
     job = std::make_unique<GraphJob>();
     job->started_at_frame = frame_count;
@@ -338,6 +369,7 @@ struct LoopCloser::Impl {
     if (rezeroed)
       for (auto& entry : poses) entry.second = T_newworld_solveworld * entry.second;
     if (usable) {
+      FlushPending();  // an earlier solve still being written (only when two come back within a few frames)
       // The solve's nodes are the map's keyframes at its launch, in map order (the map only appends), so node i is
       // keyframe i; keyframes added since then follow them.
       const std::vector<Keyframe>& keyframes = map.keyframes();
@@ -351,12 +383,13 @@ struct LoopCloser::Impl {
           break;
         }
       }
-      for (std::size_t i = 0; i < keyframes.size(); ++i) {
-        const SE2 pose = solved(i) ? poses[i].second : D * keyframes[i].T_world_base;
-        map.SetPose(keyframes[i].id, pose);
-      }
+      pending_poses.resize(keyframes.size());
+      pending_next = 0;
+      for (std::size_t i = 0; i < keyframes.size(); ++i)
+        pending_poses[i] = solved(i) ? poses[i].second : D * keyframes[i].T_world_base;
       for (SavedPosition& s : saved)
-        if (s.keyframe_id >= 0 && map.Contains(s.keyframe_id)) s.T_world_base = map.keyframe(s.keyframe_id).T_world_base;
+        if (s.keyframe_id >= 0 && map.Contains(s.keyframe_id)) s.T_world_base = KeyframePose(s.keyframe_id);
+      WritePending(static_cast<std::size_t>(options.graph_apply_keyframes_per_frame));
       if (localized) {
         T_world_odom = D * T_world_odom;
         last_T_world_base = D * last_T_world_base;
@@ -376,6 +409,7 @@ struct LoopCloser::Impl {
 
   // Applies a solve whose frame has come and that has finished; waits for it only at its last frame.
   void PollGraphJob(LoopCloserResult* result) {
+    if (!pending_poses.empty()) WritePending(static_cast<std::size_t>(options.graph_apply_keyframes_per_frame));
     if (!job || frame_count < job->apply_at_frame) return;
     if (frame_count < job->wait_at_frame &&
         job->result.wait_for(std::chrono::seconds(0)) != std::future_status::ready)
@@ -388,6 +422,8 @@ struct LoopCloser::Impl {
     if (job) job->result.wait();
     job.reset();
     optimize_again = false;
+    pending_poses.clear();
+    pending_next = 0;
   }
 
   // Applies a verified fix (base pose in world). keyframe_id: the matched map keyframe (-1: none).
@@ -500,7 +536,7 @@ struct LoopCloser::Impl {
       best_keyframe = saved[best_saved].keyframe_id;  // for the loop edge when it is in the map
       result->message = "relocalized on saved position '" + saved[best_saved].name + "'";
     } else {
-      fix = BasePoseFromMatch(map.keyframe(best_keyframe).T_world_base, best.T_stored_cur);
+      fix = BasePoseFromMatch(KeyframePose(best_keyframe), best.T_stored_cur);
       result->message = "relocalized on keyframe " + std::to_string(best_keyframe);
     }
     result->matched_keyframe_id = best_keyframe;
@@ -552,11 +588,12 @@ struct LoopCloser::Impl {
       if (IsRecentChain(c.id)) continue;
       if (tried++ >= 2) break;
       const Keyframe& k = map.keyframe(c.id);
-      const SE2 prior = CamPrior(k.T_world_base, predicted);
+      const SE2 T_world_k = KeyframePose(k.id);
+      const SE2 prior = CamPrior(T_world_k, predicted);
       const Verification v =
           Verify(features, StoredView(k), &prior, SearchRadiusMm(), options.min_inliers, options.min_inlier_ratio);
       if (!v.ok) continue;
-      const SE2 fix = BasePoseFromMatch(k.T_world_base, v.T_stored_cur);
+      const SE2 fix = BasePoseFromMatch(T_world_k, v.T_stored_cur);
       if (!WithinGate(fix, predicted)) continue;
       result->matched_keyframe_id = k.id;
       result->num_inliers = v.num_inliers;
@@ -725,6 +762,7 @@ void LoopCloser::Rezero() {
     s.job->rezeroed = true;
   }
   const SE2 T_newodom_oldodom = s.have_frame ? s.last_T_odom_base.inverse() : SE2();
+  s.FlushPending();
   for (const Keyframe& k : s.map.keyframes()) s.map.SetPose(k.id, T_newworld_oldworld * k.T_world_base);
   for (SavedPosition& p : s.saved) p.T_world_base = T_newworld_oldworld * p.T_world_base;
   for (Impl::ChainNode& node : s.chain) node.T_odom_base = T_newodom_oldodom * node.T_odom_base;
@@ -776,6 +814,8 @@ PointsFileContents LoopCloser::Snapshot() const {
   contents.calibration_fingerprint = s.fingerprint;
   contents.saved_positions = s.saved;
   contents.keyframes = s.map.keyframes();
+  for (std::size_t i = s.pending_next; i < s.pending_poses.size() && i < contents.keyframes.size(); ++i)
+    contents.keyframes[i].T_world_base = s.pending_poses[i];  // solved poses not yet written into the map
   contents.edges = s.edges;
   contents.active_target = s.target;
   contents.next_segment = s.next_segment;

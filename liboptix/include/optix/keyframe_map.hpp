@@ -89,6 +89,11 @@ class KeyframeMap {
   void SetPose(int id, const SE2& T_world_base);
 
   bool Contains(int id) const { return index_of_.count(id) != 0; }
+  /// Position of keyframe id in keyframes() (the map only appends, so it never changes), -1 when unknown.
+  int IndexOf(int id) const {
+    const auto it = index_of_.find(id);
+    return it == index_of_.end() ? -1 : it->second;
+  }
   /// Throws std::out_of_range for an unknown id.
   const Keyframe& keyframe(int id) const;
   const std::vector<Keyframe>& keyframes() const { return keyframes_; }

@@ -134,6 +134,11 @@ struct LoopCloserOptions {
   /// waits for it (bounded by pose_graph.max_solver_time_s). 0: the frame at the delay waits, so results never
   /// depend on timing (tests, offline evaluation). Default: 10 s at 30 fps, far beyond the solver's time cap.
   int graph_apply_max_wait_frames = 300;
+  /// Map keyframes whose solved pose is written into the map per frame (>= 0; 0: all in the applying frame).
+  /// Bounds the applying frames' cost (about 0.3 ms per 1000 keyframes): a 10,000-keyframe solve is written over
+  /// 10 frames. Saved positions, the current pose and every match use the solved poses from the applying frame on;
+  /// only map().keyframes() may show older poses of the keyframes not yet written for those few frames.
+  int graph_apply_keyframes_per_frame = 1000;
 
   /// True when every field is in range; otherwise writes a one-line reason naming the field.
   bool IsValid(std::string* error) const;
