@@ -67,6 +67,7 @@ struct RecordedFrame {
   FrameFeatures features;
   SE2 T_odom_base;
   TrackStatus status = TrackStatus::kOk;
+  TrackPath path = TrackPath::kNone;  // the FrameTracker's path this frame (direct / features)
   TimestampNs t_ns = 0;
   std::string command;  // applied after the frame: "save", "target"
 };
@@ -144,6 +145,7 @@ std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, con
     f.features.descriptors = f.features.descriptors.clone();
     f.T_odom_base = accumulator.T_world_base();
     f.status = track.status;
+    f.path = track.timing.path;
     f.t_ns = t_ns;
     if (k == 2) f.command = "save";
     if (k == 60) f.command = "target";
@@ -163,6 +165,7 @@ constexpr int kNumKinds = sizeof(kKinds) / sizeof(kKinds[0]);
 // thread CPU and wall ms.
 struct KindTimes {
   std::vector<double> closer_ms, frame_cpu_ms, frame_wall_ms;
+  std::vector<double> feature_path_cpu_ms, feature_path_wall_ms;  // ordinary frames only: those on the feature path
 };
 
 void ReplayDrive(const CameraCalibration& calibration, const std::vector<RecordedFrame>& frames,
@@ -190,6 +193,10 @@ void ReplayDrive(const CameraCalibration& calibration, const std::vector<Recorde
       (*by_kind)[kind].closer_ms.push_back(ms);
       (*by_kind)[kind].frame_cpu_ms.push_back(track_ms[i] + ms);
       (*by_kind)[kind].frame_wall_ms.push_back(track_wall_ms[i] + wall_ms);
+      if (kind == 0 && f.path == TrackPath::kFeatures) {
+        (*by_kind)[kind].feature_path_cpu_ms.push_back(track_ms[i] + ms);
+        (*by_kind)[kind].feature_path_wall_ms.push_back(track_wall_ms[i] + wall_ms);
+      }
       if (f.command == "save") closer.SavePosition("A");
       if (f.command == "target") closer.SetTarget("A");
     }
@@ -415,11 +422,25 @@ int main(int argc, char** argv) {
       std::printf("Whole frame on the caller's thread (Track + Process), %s ms, and its ratio to the median ordinary "
                   "relative frame (target <= 2.0)\n\n",
                   clock == 0 ? "thread CPU" : "wall");
-      std::printf("| frame kind | 1288x964 median | max | ratio median | ratio max | 644x482 median | max | ratio median "
-                  "| ratio max |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
       double reference[2];
       for (int c = 0; c < 2; ++c)
         reference[c] = Quantile(clock == 0 ? results[c][0].frame_cpu_ms : results[c][0].frame_wall_ms, 0.5);
+      // For scale: the ordinary relative frames' mean (the periodic and keyframe-switch feature-path frames
+      // included) and the median of those on the FrameTracker's feature path (a relocalization needs features).
+      for (int c = 0; c < 2; ++c) {
+        const std::vector<double>& all = clock == 0 ? results[c][0].frame_cpu_ms : results[c][0].frame_wall_ms;
+        const std::vector<double>& feat =
+            clock == 0 ? results[c][0].feature_path_cpu_ms : results[c][0].feature_path_wall_ms;
+        double mean = 0.0;
+        for (double v : all) mean += v / static_cast<double>(all.size());
+        std::printf("%s: ordinary relative frame median %.2f ms, mean %.2f ms (x%.2f); on the feature path (n %zu) median "
+                    "%.2f ms (x%.2f)\n",
+                    c == 0 ? "1288x964" : "644x482", reference[c], mean, mean / reference[c], feat.size(),
+                    Quantile(feat, 0.5), Quantile(feat, 0.5) / reference[c]);
+      }
+      std::printf("\n");
+      std::printf("| frame kind | 1288x964 median | max | ratio median | ratio max | 644x482 median | max | ratio median "
+                  "| ratio max |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
       for (int k = 0; k < kNumKinds; ++k) {
         std::printf("| %s |", kKinds[k]);
         for (int c = 0; c < 2; ++c) {
