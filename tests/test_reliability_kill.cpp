@@ -50,20 +50,36 @@ void SleepUs(long us) {
   ::nanosleep(&t, nullptr);
 }
 
-// Forks a child that writes versions first, first + 1, ... with write(version) until killed; kills it after
-// delay_us and reaps it.
+// Forks a child that writes versions first, first + 1, ... with write(version) until killed; kills it delay_us
+// after its first write completed (so every kill lands in a later write or between writes whatever the machine's
+// speed: under a sanitizer on a loaded machine a fixed delay from the fork often killed the child before its first
+// write) and reaps it.
 template <typename Write>
 void KillWriterAfter(long delay_us, int first, Write write) {
+  int ready[2];
+  REQUIRE(::pipe(ready) == 0);
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
+    ::close(ready[0]);
     try {
-      for (int v = first;; ++v) write(v);
+      for (int v = first;; ++v) {
+        write(v);
+        if (v == first) {
+          const char byte = 1;
+          if (::write(ready[1], &byte, 1) != 1) ::_exit(4);
+          ::close(ready[1]);
+        }
+      }
     } catch (...) {
       ::_exit(3);
     }
   }
-  SleepUs(delay_us);
+  ::close(ready[1]);
+  char byte = 0;
+  const bool wrote = ::read(ready[0], &byte, 1) == 1;  // 0: the child ended before its first write completed
+  ::close(ready[0]);
+  if (wrote) SleepUs(delay_us);
   ::kill(pid, SIGKILL);
   int status = 0;
   ::waitpid(pid, &status, 0);
