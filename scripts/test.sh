@@ -5,9 +5,10 @@
 #
 # scripts/test.sh --sanitize (or OPTIX_SANITIZE=1): the same suite built in build-asan with AddressSanitizer
 # (LeakSanitizer on) + UndefinedBehaviorSanitizer; any finding aborts the test that hit it, so the test fails.
-# Kept cheap for CI: -O1 -g1, no benchmarks, no fuzzers. Tests labelled "nosan" are left out of this pass (they
-# run in the plain pass): install_test (installs the library and builds examples/ against it: a packaging check
-# with no code of ours to sanitize beyond what the suite already runs).
+# Kept cheap for CI: -O2 -g1 (the suite's time is in our own pixel loops, Eigen and the simulator, instrumented;
+# -fno-omit-frame-pointer keeps the stack traces), no benchmarks, no fuzzers. Tests labelled "nosan" are left
+# out of this pass (they run in the plain pass): install_test (installs the library and builds examples/ against
+# it: a packaging check with no code of ours to sanitize beyond what the suite already runs).
 set -euo pipefail
 ctest_extra=()
 if [[ "${1:-}" == "--sanitize" ]]; then
@@ -21,7 +22,7 @@ if [[ "${OPTIX_SANITIZE:-0}" == 1 ]]; then
   san="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
   OPTIX_CMAKE_ARGS=(
     "-DCMAKE_C_FLAGS=$san" "-DCMAKE_CXX_FLAGS=$san"
-    "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG"
+    "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG"
     "-DCMAKE_EXE_LINKER_FLAGS=$san" "-DCMAKE_SHARED_LINKER_FLAGS=$san"
     -DOPTIX_BUILD_BENCH=OFF -DOPTIX_BUILD_FUZZERS=OFF
   )
