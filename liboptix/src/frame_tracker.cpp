@@ -1,6 +1,7 @@
 // FrameTracker: optix keyframe tracker and the thesis baseline (frame_tracker.hpp).
 #include "optix/frame_tracker.hpp"
 
+#include "detail/alignment_checks.hpp"
 #include "detail/floor_scale_estimator.hpp"
 #include "detail/keyframe_tilt.hpp"
 #include "detail/photometric_aligner.hpp"
@@ -93,6 +94,13 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
     return fail("direct_min_inlier_fraction must be in [0, 1]");
   if (feature_check_interval < 0) return fail("feature_check_interval must be >= 0");
   if (direct_pixels < 100 || direct_pixels > 1000000) return fail("direct_pixels must be in 100..1000000");
+  if (!finite_positive(direct_max_prior_deviation_px)) return fail("direct_max_prior_deviation_px must be > 0");
+  if (!(min_warp_zncc >= -1.0 && min_warp_zncc <= 1.0)) return fail("min_warp_zncc must be in [-1, 1]");
+  if (!(min_warp_zncc_ratio >= 0.0 && min_warp_zncc_ratio <= 1.0)) return fail("min_warp_zncc_ratio must be in [0, 1]");
+  if (!(min_warp_agreeing_fraction >= 0.0 && min_warp_agreeing_fraction <= 1.0))
+    return fail("min_warp_agreeing_fraction must be in [0, 1]");
+  if (!(min_warp_contrast_ratio >= 0.0 && min_warp_contrast_ratio <= 1.0))
+    return fail("min_warp_contrast_ratio must be in [0, 1]");
   return true;
 }
 
@@ -156,6 +164,11 @@ struct FrameTracker::Impl {
   bool frame_prepared = false;                  // the aligner holds the current frame's pyramid (TrackOptix)
   double keyframe_ms = 0.0;                     // MakeKeyframe time of the current call (TrackTiming)
   std::array<cv::Mat, 3> moved_descriptors;     // direct frames: keyframe descriptors in view (ring, see below)
+  // Absolute warp check (detail/alignment_checks.hpp): keyframe and frame smoothed (binomial, sigma 1 px), and the
+  // mean ZNCC of the last frame that features and photometry both verified (0: none yet).
+  cv::Mat key_image, check_buffer, check_tmp;
+  bool check_prepared = false;  // check_buffer holds this frame
+  double reference_zncc = 0.0;
 
   Impl(const CameraCalibration& calib, const FrameTrackerOptions& opts)
       : calibration(calib), options(opts), camera(calib), extractor(opts.features),
@@ -186,6 +199,25 @@ struct FrameTracker::Impl {
     lost_frames = 0;
     cur_features.clear();
     frames_since_features = 0;
+    reference_zncc = 0.0;
+  }
+
+  detail::WarpAgreementRule WarpRule() const {
+    detail::WarpAgreementRule rule;
+    rule.min_zncc = options.min_warp_zncc;
+    rule.min_zncc_ratio = options.min_warp_zncc_ratio;
+    rule.min_agreeing_fraction = options.min_warp_agreeing_fraction;
+    rule.min_contrast_ratio = options.min_warp_contrast_ratio;
+    return rule;
+  }
+  // Agreement of the keyframe and this frame (smoothed once per frame into check_buffer) through H_cur_key.
+  detail::WarpAgreement WarpAgreement(const cv::Mat& rectified, const Eigen::Matrix3d& H_cur_key) {
+    if (!check_prepared) {
+      detail::SmoothForCheck(rectified, &check_buffer, &check_tmp);
+      check_prepared = true;
+    }
+    return detail::MeasureWarpAgreement(key_image, check_buffer, photometric_mask, H_cur_key, principal_px, focal_px,
+                                        detail::WarpAgreementOptions{});
   }
 
   TrackResult TrackOptix(const cv::Mat& rectified, TimestampNs t_ns);
@@ -394,6 +426,7 @@ void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_dis
     aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
   }
   frame_prepared = false;
+  detail::SmoothForCheck(rectified, &key_image, &check_tmp);
   keyframe_ms += watch.ms();
   key_floor_distance_mm = floor_distance_mm;
   key_tilt_rad = tilt_rad;
@@ -497,6 +530,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   TrackResult result;
   result.floor_distance_mm = prev_floor_distance_mm;
   result.floor_normal_cam = calibration.floor_normal_cam;
+  check_prepared = false;
   const double mm_per_px = rectifier->mm_per_px();
   const double dt_s = prev_t_ns ? 1e-9 * static_cast<double>(t_ns - *prev_t_ns) : 0.0;
   // Photometric initial guess in the keyframe (normalized homography key -> cur) for a floor motion guess.
@@ -541,11 +575,17 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
       const double d_mm = motion.sigma * key_floor_distance_mm;
       const bool plausible = std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
                              motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
-      const bool near_prior = difference_px(T_direct, predicted) * mm_per_px <= options.guided_search_radius_mm;
+      // A result far from the prediction is a sudden jump (kidnapping, a violated prior): the feature path
+      // measures it with its unguided fallback.
+      const bool near_prior = difference_px(T_direct, predicted) * mm_per_px <= options.guided_search_radius_mm &&
+                              difference_px(T_direct, predicted) <= options.direct_max_prior_deviation_px;
       const bool step_ok = (T_key_prev.inverse() * T_direct).translation_mm().norm() <= options.max_step_mm;
       accepted = plausible && near_prior && step_ok &&
                  aligned.inlier_fraction >= options.direct_min_inlier_fraction &&
                  aligned.num_pixels >= aligned.num_template_pixels / 4;
+      // Absolute check: the images agree through the warp (a wrong optimum near the prior passes the checks above).
+      if (accepted)
+        accepted = detail::WarpAgrees(WarpAgreement(rectified, aligned.H_cur_key), reference_zncc, WarpRule());
     }
     result.timing.photometric_ms += watch.ms();
     if (accepted) {
@@ -732,6 +772,19 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   if (coverage < options.min_ok_textured_fraction)
     degraded.push_back("inliers cover " + std::to_string(static_cast<int>(100 * coverage)) +
                        " % of the view (occluded or textureless)");
+  // Absolute check of the final motion: keyframe and frame agree through its warp (alignment_checks.hpp).
+  if (aligner.has_template() && !key_image.empty()) {
+    detail::PlanarMotion init;
+    const detail::WarpAgreement agreement = WarpAgreement(rectified, homography_guess(T_key_cur, &init));
+    if (!detail::WarpAgrees(agreement, reference_zncc, WarpRule())) {
+      degraded.push_back("images disagree through the fitted motion (ZNCC " + std::to_string(agreement.mean_zncc) +
+                         ", " + std::to_string(static_cast<int>(100 * agreement.agreeing_fraction)) +
+                         " % of blocks agree, contrast " + std::to_string(agreement.contrast_ratio) +
+                         " of the keyframe's)");
+    } else if (degraded.empty()) {
+      reference_zncc = agreement.mean_zncc;
+    }
+  }
   result.status = degraded.empty() ? TrackStatus::kOk : TrackStatus::kDegraded;
   for (std::size_t i = 0; i < degraded.size(); ++i) result.reason += (i ? "; " : "") + degraded[i];
 

@@ -106,6 +106,22 @@ struct FrameTrackerOptions {
   int feature_check_interval = 30;
   /// Template pixels of the direct alignment on pyramid level 1 (half resolution; level 2 keeps a quarter).
   int direct_pixels = 8000;
+  /// A direct result further than this from the constant-velocity prediction (px at the view's corners) is a
+  /// sudden jump (kidnapping, a violated prior): the frame runs features (guided, then unguided).
+  double direct_max_prior_deviation_px = 3.0;
+
+  // ---- Absolute warp check (optix mode; liboptix/src/detail/alignment_checks.hpp) ----
+  /// A frame is ok only when keyframe and frame agree through the estimated motion: over textured 16 x 16 px
+  /// blocks (both images smoothed, sigma 1 px) the mean zero-mean normalized cross-correlation is at least
+  /// min_warp_zncc (-1..1) and at least min_warp_zncc_ratio (0..1) times that of the last frame verified by
+  /// features and photometry, and at least min_warp_agreeing_fraction (0..1) of the blocks reach ZNCC 0.5. A direct
+  /// frame failing it runs features; a feature frame failing it is degraded.
+  double min_warp_zncc = 0.5;
+  double min_warp_zncc_ratio = 0.75;
+  double min_warp_agreeing_fraction = 0.75;
+  /// ... and the frame's texture contrast through the warp is at least this fraction (0..1) of the keyframe's (a
+  /// low-contrast, blurred or defocused frame measures its motion with proportionally more noise).
+  double min_warp_contrast_ratio = 0.5;
 
   // ---- Keyframes (optix mode) ----
   /// Switch keyframe when the overlap of the current view with the keyframe drops below this fraction (0..1).
