@@ -29,13 +29,8 @@ run() {
     local line
     line="$(grep 'optix-track: error' err.txt)"
     grep -Eq -- "$regex" <<<"$line" || fail "optix-track $*: message '$line' does not match '$regex'"
-    # exactly one line on stderr: no codec, library or CLI11 line beside ours (LOOSE=1: only one error line;
-    # OpenCV's videoio still logs its backend attempts for a corrupt video, docs/reliability.md)
-    if [[ "${LOOSE:-0}" == 1 ]]; then
-      [[ $(grep -c 'optix-track: error' err.txt) -eq 1 ]] || fail "optix-track $*: not one error line: $(cat err.txt)"
-    else
-      [[ $(wc -l <err.txt) -eq 1 ]] || fail "optix-track $*: not one line on stderr: $(cat err.txt)"
-    fi
+    # exactly one line on stderr: no codec, library or CLI11 line beside ours
+    [[ $(wc -l <err.txt) -eq 1 ]] || fail "optix-track $*: not one line on stderr: $(cat err.txt)"
   fi
 }
 
@@ -75,13 +70,17 @@ mkdir flipped && cp seq/frame_000000.png flipped/a.png
 printf '\x55' | dd of=flipped/a.png bs=1 seek=2000 conv=notrunc status=none
 run 3 'flipped/a\.png: cannot read image: corrupt PNG \(CRC mismatch' "${CAL[@]}" --input flipped
 printf 'this is not a video' >bad.avi
-LOOSE=1 run 3 'bad\.avi: cannot open as a video' "${CAL[@]}" --input bad.avi
+run 3 'bad\.avi: cannot open as a video \(unknown format or corrupt file\)' "${CAL[@]}" --input bad.avi
 ffmpeg -loglevel error -y -framerate 8 -i seq/frame_%06d.png -c:v ffv1 full.avi
-head -c 2000 full.avi >cut.avi
-"$TRACK" --quiet "${CAL[@]}" --input cut.avi </dev/null >out.txt 2>err.txt
-rc=$?
-# A video cut inside its header cannot be opened (3); one cut later ends early: never a crash, never exit 1.
-[[ $rc -eq 0 || $rc -eq 3 ]] || fail "truncated video: exit $rc: $(cat err.txt)"
+# A video cut inside its header cannot be opened (3); one cut in its frame data (half of the file) tracks the
+# frames before the cut, then exits 3 saying so. Either way one line of ours and nothing from FFmpeg/GStreamer.
+head -c 2000 full.avi >cuthead.avi
+run 3 'cuthead\.avi: cannot open as a video' "${CAL[@]}" --input cuthead.avi
+head -c $(($(stat -c %s full.avi) / 2)) full.avi >cut.avi
+run 3 'cut\.avi: video ends after [0-9]+ of the 12 frames its header declares \(truncated or damaged file' \
+  "${CAL[@]}" --input cut.avi
+rows=$(grep -c '^[0-9]' out.txt)
+[[ $rows -ge 3 && $rows -lt 12 ]] || fail "cut video: $rows rows before the cut, expected 3..11: $(cat out.txt)"
 
 # --- pixel formats: colour and 16-bit grey images are converted, tracked like grey 8-bit
 for fmt in rgb24 gray16be; do
