@@ -170,7 +170,7 @@ TEST_CASE("LoopCloser: save, target, absolute mode inside the activation radius,
   }
 }
 
-TEST_CASE("LoopCloser: a 30 % occluded view still closes; a different floor never does", "[loop_closer]") {
+TEST_CASE("LoopCloser: a 30 % occluded view still closes, a different floor never does", "[loop_closer]") {
   const CameraCalibration calibration = Calibration();
   test::SyntheticFloor floor(22, 400.0);
   test::SyntheticFloor other_floor(23, 400.0);

@@ -251,9 +251,21 @@ int RunTrack(const TrackAppOptions& options) {
     schedule = EventSchedule(std::move(events));
   }
 
+  // ---- Input kind ----
+  SourceSpec spec;
+  std::string error;
+  if (!ParseSourceSpec(options.input, &spec, &error)) {
+    Error(error);
+    return kExitInputError;
+  }
+  const bool live = IsLiveKind(spec.kind);
+
   // ---- Tracker and saved positions ----
   TrackerOptions tracker_options;
   tracker_options.frame_tracker.mode = options.mode;
+  // A recording gives the same poses on every run: a pose-graph solve is applied at a fixed frame after the
+  // closure (waiting for it there), never at whichever frame finds it finished.
+  if (!live) tracker_options.loop_closer.graph_apply_max_wait_frames = 0;
   tracker_options.points_path = options.points_path;  // every change of the saved positions is written there
   std::unique_ptr<Tracker> tracker;
   try {
@@ -264,7 +276,6 @@ int RunTrack(const TrackAppOptions& options) {
   }
   if (!options.points_path.empty()) {
     std::error_code ec;
-    std::string error;
     if (std::filesystem::exists(options.points_path, ec)) {
       if (!tracker->LoadPoints(options.points_path, &error)) {
         Error(error);
@@ -280,13 +291,6 @@ int RunTrack(const TrackAppOptions& options) {
   }
 
   // ---- Input ----
-  SourceSpec spec;
-  std::string error;
-  if (!ParseSourceSpec(options.input, &spec, &error)) {
-    Error(error);
-    return kExitInputError;
-  }
-  const bool live = IsLiveKind(spec.kind);
   std::unique_ptr<FrameSource> source = OpenFrameSource(options.input, options.capture, &error);
   if (!source) {
     Error(error);
