@@ -22,30 +22,17 @@ PlanarMotion MotionOf(const Params& p) {
   return m;
 }
 
-Eigen::Vector2d Apply(const Eigen::Matrix3d& H, const Eigen::Vector2d& x) {
-  const Eigen::Vector3d y = H * Eigen::Vector3d(x.x(), x.y(), 1.0);
-  return y.head<2>() / y.z();
-}
-
 }  // namespace
 
 JointTiltFit FitPlanarMotionJointTilt(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_prior_rad,
                                       double tilt_key_sigma_rad, const PlanarMotion& init,
                                       const Eigen::Vector2d& half_extent, double focal_px, double homography_noise_px,
                                       bool estimate_scale, bool estimate_relative_tilt) {
-  constexpr int kGrid = 5;
-  constexpr int m = kGrid * kGrid;
+  constexpr int m = kHomographyGridSize * kHomographyGridSize;
   constexpr int n = 2 * m + 2;  // grid residuals (in noise units) and the prior on w_key
   using Residuals = Eigen::Matrix<double, n, 1>;
-  std::array<Eigen::Vector2d, m> samples, targets;
-  for (int i = 0; i < kGrid; ++i) {
-    for (int j = 0; j < kGrid; ++j) {
-      const Eigen::Vector2d x((2.0 * i / (kGrid - 1) - 1.0) * half_extent.x(),
-                              (2.0 * j / (kGrid - 1) - 1.0) * half_extent.y());
-      samples[i * kGrid + j] = x;
-      targets[i * kGrid + j] = Apply(H_key_cur, x);
-    }
-  }
+  HomographyGrid samples, targets;
+  SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
   const double data_scale = focal_px / homography_noise_px;
   const double prior_scale = 1.0 / tilt_key_sigma_rad;
   auto residuals = [&](const Params& p) {
@@ -53,7 +40,7 @@ JointTiltFit FitPlanarMotionJointTilt(const Eigen::Matrix3d& H_key_cur, const Ei
     const Eigen::Matrix3d H = TiltHomography(p.segment<2>(6)) * SimilarityHomography(motion) *
                               TiltHomography(motion.tilt_cur_rad).transpose();
     Residuals r;
-    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = data_scale * (Apply(H, samples[k]) - targets[k]);
+    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = data_scale * (ApplyHomography(H, samples[k]) - targets[k]);
     r.tail<2>() = prior_scale * (p.segment<2>(6) - tilt_key_prior_rad);
     return r;
   };

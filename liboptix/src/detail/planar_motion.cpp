@@ -36,34 +36,38 @@ PlanarMotion FromParams(const Params& p) {
   return m;
 }
 
-Eigen::Vector2d Apply(const Eigen::Matrix3d& H, const Eigen::Vector2d& x) {
+}  // namespace
+
+Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& H, const Eigen::Vector2d& x) {
   const Eigen::Vector3d y = H * Eigen::Vector3d(x.x(), x.y(), 1.0);
   return y.head<2>() / y.z();
 }
 
-}  // namespace
+void SampleHomographyGrid(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& half_extent,
+                          HomographyGrid* samples, HomographyGrid* targets) {
+  constexpr int n = kHomographyGridSize;
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const Eigen::Vector2d x((2.0 * i / (n - 1) - 1.0) * half_extent.x(), (2.0 * j / (n - 1) - 1.0) * half_extent.y());
+      (*samples)[i * n + j] = x;
+      (*targets)[i * n + j] = ApplyHomography(H_key_cur, x);
+    }
+  }
+}
 
 PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
                              const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
                              bool estimate_scale, bool estimate_tilt) {
   // Fixed sizes throughout: this runs once per tracked frame and must not allocate (tests/test_hot_path_alloc).
-  constexpr int kGrid = 5;
-  constexpr int m = kGrid * kGrid;
+  constexpr int m = kHomographyGridSize * kHomographyGridSize;
   using Residuals = Eigen::Matrix<double, 2 * m, 1>;
-  std::array<Eigen::Vector2d, m> samples, targets;
-  for (int i = 0; i < kGrid; ++i) {
-    for (int j = 0; j < kGrid; ++j) {
-      const Eigen::Vector2d x((2.0 * i / (kGrid - 1) - 1.0) * half_extent.x(),
-                              (2.0 * j / (kGrid - 1) - 1.0) * half_extent.y());
-      samples[i * kGrid + j] = x;
-      targets[i * kGrid + j] = Apply(H_key_cur, x);
-    }
-  }
+  HomographyGrid samples, targets;
+  SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
   const Eigen::Matrix3d G_key = TiltHomography(tilt_key_rad);
   auto residuals = [&](const Params& p) {
     const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(p)) * TiltHomography(p.tail<2>()).transpose();
     Residuals r;
-    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = Apply(H, samples[k]) - targets[k];
+    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = ApplyHomography(H, samples[k]) - targets[k];
     return r;
   };
   Params p;

@@ -14,6 +14,8 @@
 
 #include <Eigen/Core>
 
+#include <array>
+
 namespace optix::detail {
 
 /// Rotation homography of a small camera tilt (rotation vector (wx, wy, 0), rad) in normalized coordinates.
@@ -29,6 +31,16 @@ struct PlanarMotion {
 
 /// S(sigma, theta, t) = [sigma R(theta) t; 0 1].
 Eigen::Matrix3d SimilarityHomography(const PlanarMotion& motion);
+
+/// Point x (normalized) mapped by the homography H.
+Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& H, const Eigen::Vector2d& x);
+
+/// The view sampled for the model fits: a kHomographyGridSize^2 grid of normalized points spanning +-half_extent
+/// (`samples`) and their images under H_key_cur (`targets`). Fixed size: no allocation on the per-frame path.
+constexpr int kHomographyGridSize = 5;
+using HomographyGrid = std::array<Eigen::Vector2d, kHomographyGridSize * kHomographyGridSize>;
+void SampleHomographyGrid(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& half_extent,
+                          HomographyGrid* samples, HomographyGrid* targets);
 
 /// Least-squares fit of the model to H_key_cur over a grid covering +-half_extent (normalized). `init` supplies the
 /// starting point and the fixed values of parameters not estimated. focal_px converts the RMS to pixels.
