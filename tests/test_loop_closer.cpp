@@ -93,6 +93,22 @@ std::string TempPath(const std::string& name) {
   return "/tmp/optix_test_loop_" + std::to_string(::getpid()) + "_" + name;
 }
 
+// Drives a 500 mm square counter-clockwise from truth's pose (first frame included), saving "far corner" at the
+// third corner; returns that corner's true pose. truth ends back at the start.
+SE2 DriveSquareSavingFarCorner(Drive* drive, LoopCloser* closer, SE2* truth) {
+  drive->Step(*truth);
+  SE2 saved_truth;
+  for (int side = 0; side < 4; ++side) {
+    drive->Line(truth, Eigen::Vector2d(0.0, 500.0));
+    if (side == 1) {
+      saved_truth = *truth;
+      closer->SavePosition("far corner");
+    }
+    drive->Turn(truth, kPi / 2, 9);
+  }
+  return saved_truth;
+}
+
 }  // namespace
 
 TEST_CASE("LoopCloser: save, target, absolute mode inside the activation radius, leave", "[loop_closer]") {
@@ -318,17 +334,7 @@ TEST_CASE("LoopCloser: loop closure corrects the trajectory and later saved posi
   drive.scale_error = 0.003;
   drive.yaw_bias_rad = DegToRad(0.01);
   SE2 truth;
-  drive.Step(truth);
-  // A 500 mm square, counter-clockwise, with a saved position at the third corner.
-  SE2 saved_truth;
-  for (int side = 0; side < 4; ++side) {
-    drive.Line(&truth, Eigen::Vector2d(0.0, 500.0));
-    if (side == 1) {
-      saved_truth = truth;
-      closer.SavePosition("far corner");
-    }
-    drive.Turn(&truth, kPi / 2, 9);
-  }
+  const SE2 saved_truth = DriveSquareSavingFarCorner(&drive, &closer, &truth);
   const SE2 saved_before = closer.FindPosition("far corner")->T_world_base;
   const double saved_error_before = PositionError(saved_before, saved_truth);
   // Drive on along the first side: the loop closes on the old keyframes.
@@ -493,16 +499,7 @@ TEST_CASE("LoopCloser: a Rezero while the pose-graph solve runs moves its result
   drive.scale_error = 0.003;
   drive.yaw_bias_rad = DegToRad(0.01);
   SE2 truth;
-  drive.Step(truth);
-  SE2 saved_truth;
-  for (int side = 0; side < 4; ++side) {
-    drive.Line(&truth, Eigen::Vector2d(0.0, 500.0));
-    if (side == 1) {
-      saved_truth = truth;
-      closer.SavePosition("far corner");
-    }
-    drive.Turn(&truth, kPi / 2, 9);
-  }
+  const SE2 saved_truth = DriveSquareSavingFarCorner(&drive, &closer, &truth);
   const double saved_error_before = PositionError(closer.FindPosition("far corner")->T_world_base, saved_truth);
   // Drive on along the first side until the closing frame starts the solve, then reset at once.
   bool started = false;
