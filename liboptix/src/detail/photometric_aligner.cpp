@@ -322,21 +322,29 @@ void PhotometricAligner::BuildDenseTemplate() {
         const double xn = (p.x - center_px_.x()) / focal_px_, yn = (p.y - center_px_.y()) / focal_px_;
         // Gradient with respect to normalized coordinates.
         const double gu = gx_.at<float>(p) * focal_px_, gv = gy_.at<float>(p) * focal_px_;
-        Eigen::Matrix<double, 8, 1> j;
-        j << gu * xn, gu * yn, gu, gv * xn, gv * yn, gv, -(gu * xn + gv * yn) * xn, -(gu * xn + gv * yn) * yn;
-        t.x.push_back(xn);
-        t.y.push_back(yn);
-        t.value.push_back(smooth.at<float>(p));
-        t.jacobian.push_back(j);
+        t.Add(xn, yn, smooth.at<float>(p), gu, gv);
       }
     }
   }
-  const std::size_t n = t.x.size();
-  t.sampled.resize(n);
-  t.residual.resize(n);
-  t.weight.resize(n);
-  t.used.resize(n);
-  t.abs_residual.reserve(n);
+  t.SizeWorkspace();
+}
+
+void PhotometricAligner::TemplateLevel::Add(double xn, double yn, float intensity, double gu, double gv) {
+  Eigen::Matrix<double, 8, 1> j;
+  j << gu * xn, gu * yn, gu, gv * xn, gv * yn, gv, -(gu * xn + gv * yn) * xn, -(gu * xn + gv * yn) * yn;
+  x.push_back(xn);
+  y.push_back(yn);
+  value.push_back(intensity);
+  jacobian.push_back(j);
+}
+
+void PhotometricAligner::TemplateLevel::SizeWorkspace() {
+  const std::size_t n = x.size();
+  sampled.resize(n);
+  residual.resize(n);
+  weight.resize(n);
+  used.resize(n);
+  abs_residual.reserve(n);
 }
 
 void PhotometricAligner::BuildTemplateLevel(int level) {
@@ -404,21 +412,11 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
         // Gradient of the normalized intensity with respect to normalized coordinates (the local mean's own
         // gradient is neglected: it changes the convergence rate, not the fixed point).
         const double gu = gx_.at<float>(p) * norm * focal_l, gv = gy_.at<float>(p) * norm * focal_l;
-        Eigen::Matrix<double, 8, 1> j;
-        j << gu * xn, gu * yn, gu, gv * xn, gv * yn, gv, -(gu * xn + gv * yn) * xn, -(gu * xn + gv * yn) * yn;
-        t.x.push_back(xn);
-        t.y.push_back(yn);
-        t.value.push_back(static_cast<float>(source->at<float>(p) * norm));
-        t.jacobian.push_back(j);
+        t.Add(xn, yn, static_cast<float>(source->at<float>(p) * norm), gu, gv);
       }
     }
   }
-  const std::size_t n = t.x.size();
-  t.sampled.resize(n);
-  t.residual.resize(n);
-  t.weight.resize(n);
-  t.used.resize(n);
-  t.abs_residual.reserve(n);
+  t.SizeWorkspace();
 }
 
 void PhotometricAligner::SetTemplate(const cv::Mat& key_rectified, const cv::Mat& valid_mask,

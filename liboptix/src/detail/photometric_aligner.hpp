@@ -120,6 +120,12 @@ class PhotometricAligner {
     std::vector<double> residual, weight;
     std::vector<unsigned char> used;
     std::vector<double> abs_residual;
+
+    /// Appends a template pixel at normalized (xn, yn) with intensity `intensity` and its gradient (gu, gv)
+    /// with respect to normalized coordinates (the steepest-descent row of the 8-DOF homography).
+    void Add(double xn, double yn, float intensity, double gu, double gv);
+    /// Sizes the per-frame workspace to the template (once it is complete).
+    void SizeWorkspace();
   };
   struct Geometry {  // per-level masks derived from the valid mask (constant for a tracker)
     const unsigned char* source = nullptr;
