@@ -49,35 +49,7 @@ JointTiltFit FitPlanarMotionJointTilt(const Eigen::Matrix3d& H_key_cur, const Ei
   p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), relative.x(), relative.y(),
       tilt_key_prior_rad.x(), tilt_key_prior_rad.y();
   bool free[8] = {true, estimate_scale, true, true, estimate_relative_tilt, estimate_relative_tilt, true, true};
-  Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Identity();
-  for (int it = 0; it < 15; ++it) {
-    const Residuals r0 = residuals(p);
-    Eigen::Matrix<double, n, 8> J;
-    for (int c = 0; c < 8; ++c) {
-      if (!free[c]) {
-        J.col(c).setZero();
-        continue;
-      }
-      const double h = 1e-7;
-      Params pp = p, pm = p;
-      pp(c) += h;
-      pm(c) -= h;
-      J.col(c) = (residuals(pp) - residuals(pm)) / (2.0 * h);
-    }
-    A = J.transpose() * J;
-    Eigen::Matrix<double, 8, 1> g = J.transpose() * r0;
-    for (int c = 0; c < 8; ++c) {
-      if (free[c]) continue;
-      A.row(c).setZero();
-      A.col(c).setZero();
-      A(c, c) = 1.0;
-      g(c) = 0.0;
-    }
-    const Params step = A.ldlt().solve(-g);
-    if (!step.allFinite()) break;
-    p += step;
-    if (step.norm() < 1e-13) break;
-  }
+  const Eigen::Matrix<double, 8, 8> A = GaussNewtonFixedSize(residuals, free, 1e-7, 15, 1e-13, &p);
   JointTiltFit out;
   if (!p.allFinite()) return out;
   out.motion = MotionOf(p);

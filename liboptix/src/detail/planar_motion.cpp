@@ -73,32 +73,7 @@ PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vect
   Params p;
   p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
   bool free[6] = {true, estimate_scale, true, true, estimate_tilt, estimate_tilt};
-  for (int it = 0; it < 12; ++it) {
-    const Residuals r0 = residuals(p);
-    Eigen::Matrix<double, 2 * m, 6> J = Eigen::Matrix<double, 2 * m, 6>::Zero();
-    for (int c = 0; c < 6; ++c) {
-      if (!free[c]) continue;
-      const double h = 1e-6;
-      Params pp = p, pm = p;
-      pp(c) += h;
-      pm(c) -= h;
-      J.col(c) = (residuals(pp) - residuals(pm)) / (2.0 * h);
-    }
-    Eigen::Matrix<double, 6, 6> A = J.transpose() * J;
-    Eigen::Matrix<double, 6, 1> g = J.transpose() * r0;
-    for (int c = 0; c < 6; ++c) {
-      if (!free[c]) {
-        A.row(c).setZero();
-        A.col(c).setZero();
-        A(c, c) = 1.0;
-        g(c) = 0.0;
-      }
-    }
-    const Params step = A.ldlt().solve(-g);
-    if (!step.allFinite()) break;
-    p += step;
-    if (step.norm() < 1e-12) break;
-  }
+  GaussNewtonFixedSize(residuals, free, 1e-6, 12, 1e-12, &p);
   PlanarMotion out = FromParams(p);
   const Residuals r = residuals(p);
   out.rms_px = focal_px * std::sqrt(r.squaredNorm() / m);

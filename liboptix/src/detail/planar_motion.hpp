@@ -13,6 +13,7 @@
 #include "optix/types.hpp"
 
 #include <Eigen/Core>
+#include <Eigen/Dense>
 
 #include <array>
 
@@ -41,6 +42,46 @@ constexpr int kHomographyGridSize = 5;
 using HomographyGrid = std::array<Eigen::Vector2d, kHomographyGridSize * kHomographyGridSize>;
 void SampleHomographyGrid(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& half_extent,
                           HomographyGrid* samples, HomographyGrid* targets);
+
+/// Gauss-Newton on N fixed-size parameters *p with central-difference Jacobians (step h); parameters whose `free`
+/// flag is false stay where they start. Stops after max_iterations, at a step shorter than step_tolerance or at a
+/// non-finite step. Returns the last normal matrix J^T J (held parameters: unit rows and columns). No allocation.
+template <int N, typename ResidualFn>
+Eigen::Matrix<double, N, N> GaussNewtonFixedSize(const ResidualFn& residuals, const bool (&free)[N], double h,
+                                                 int max_iterations, double step_tolerance,
+                                                 Eigen::Matrix<double, N, 1>* p) {
+  using Params = Eigen::Matrix<double, N, 1>;
+  using Residuals = decltype(residuals(*p));
+  Eigen::Matrix<double, N, N> A = Eigen::Matrix<double, N, N>::Identity();
+  for (int it = 0; it < max_iterations; ++it) {
+    const Residuals r0 = residuals(*p);
+    Eigen::Matrix<double, Residuals::RowsAtCompileTime, N> J;
+    for (int c = 0; c < N; ++c) {
+      if (!free[c]) {
+        J.col(c).setZero();
+        continue;
+      }
+      Params pp = *p, pm = *p;
+      pp(c) += h;
+      pm(c) -= h;
+      J.col(c) = (residuals(pp) - residuals(pm)) / (2.0 * h);
+    }
+    A = J.transpose() * J;
+    Params g = J.transpose() * r0;
+    for (int c = 0; c < N; ++c) {
+      if (free[c]) continue;
+      A.row(c).setZero();
+      A.col(c).setZero();
+      A(c, c) = 1.0;
+      g(c) = 0.0;
+    }
+    const Params step = A.ldlt().solve(-g);
+    if (!step.allFinite()) break;
+    *p += step;
+    if (step.norm() < step_tolerance) break;
+  }
+  return A;
+}
 
 /// Least-squares fit of the model to H_key_cur over a grid covering +-half_extent (normalized). `init` supplies the
 /// starting point and the fixed values of parameters not estimated. focal_px converts the RMS to pixels.
