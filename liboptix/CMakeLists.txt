@@ -35,6 +35,7 @@ add_library(optix STATIC
   src/detail/photometric_aligner.cpp
   src/detail/planar_motion.cpp
   src/detail/floor_scale_estimator.cpp
+  src/detail/static_region_mask.cpp
   src/detail/alignment_checks.cpp
   src/detail/keyframe_tilt.cpp
   src/calibration_file.cpp

@@ -1,0 +1,204 @@
+// Fixed-in-image content from the temporal mean of the image gradient (static_region_mask.hpp).
+#include "detail/static_region_mask.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+namespace optix::detail {
+
+namespace {
+
+// dst = 3-tap box sum of src along rows then columns (separable 3 x 3 sum), float; tmp: scratch of the same size.
+// Out-of-image neighbours count as 0.
+void BoxSum3(const cv::Mat& src, cv::Mat* tmp, cv::Mat* dst) {
+  const int w = src.cols, h = src.rows;
+  tmp->create(src.size(), CV_32F);
+  dst->create(src.size(), CV_32F);
+  for (int v = 0; v < h; ++v) {
+    const float* in = src.ptr<float>(v);
+    float* out = tmp->ptr<float>(v);
+    for (int u = 0; u < w; ++u) out[u] = in[u] + (u > 0 ? in[u - 1] : 0.0f) + (u + 1 < w ? in[u + 1] : 0.0f);
+  }
+  for (int v = 0; v < h; ++v) {
+    const float* mid = tmp->ptr<float>(v);
+    const float* up = v > 0 ? tmp->ptr<float>(v - 1) : nullptr;
+    const float* down = v + 1 < h ? tmp->ptr<float>(v + 1) : nullptr;
+    float* out = dst->ptr<float>(v);
+    for (int u = 0; u < w; ++u) out[u] = mid[u] + (up ? up[u] : 0.0f) + (down ? down[u] : 0.0f);
+  }
+}
+
+// Square dilation of radius r (max filter), 8-bit, separable; tmp: scratch.
+void Dilate(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
+  const int w = src.cols, h = src.rows;
+  tmp->create(src.size(), CV_8UC1);
+  dst->create(src.size(), CV_8UC1);
+  for (int v = 0; v < h; ++v) {
+    const unsigned char* in = src.ptr<unsigned char>(v);
+    unsigned char* out = tmp->ptr<unsigned char>(v);
+    for (int u = 0; u < w; ++u) {
+      unsigned char m = 0;
+      for (int k = std::max(0, u - r); k <= std::min(w - 1, u + r); ++k) m = std::max(m, in[k]);
+      out[u] = m;
+    }
+  }
+  for (int v = 0; v < h; ++v) {
+    unsigned char* out = dst->ptr<unsigned char>(v);
+    std::memcpy(out, tmp->ptr<unsigned char>(v), static_cast<std::size_t>(w));
+    for (int k = std::max(0, v - r); k <= std::min(h - 1, v + r); ++k) {
+      const unsigned char* in = tmp->ptr<unsigned char>(k);
+      for (int u = 0; u < w; ++u) out[u] = std::max(out[u], in[u]);
+    }
+  }
+}
+
+}  // namespace
+
+void StaticRegionMask::Reset() {
+  samples_ = 0;
+  flagged_fraction_ = 0.0;
+  changed_share_ = 0.0;
+  if (!mask_.empty()) mask_.setTo(0);
+}
+
+bool StaticRegionMask::Offer(const cv::Mat& level_image, const cv::Mat& valid) {
+  CV_Assert(level_image.type() == CV_8UC1 && valid.type() == CV_8UC1 && valid.size() == level_image.size());
+  const int w = level_image.cols, h = level_image.rows;
+  if (gx_.size() != level_image.size()) {
+    for (cv::Mat* m : {&cur_gx_, &cur_gy_, &last_gx_, &last_gy_, &gx_, &gy_, &energy_})
+      *m = cv::Mat::zeros(level_image.size(), CV_32F);
+    mask_ = cv::Mat::zeros(level_image.size(), CV_8UC1);
+    samples_ = 0;
+  }
+  // Gradient (central differences inside the valid view; a pixel at its edge has none) and how much of the
+  // textured view changed since the last sample.
+  const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
+  int textured = 0, changed = 0;
+  for (int v = 0; v < h; ++v) {
+    float* cx = cur_gx_.ptr<float>(v);
+    float* cy = cur_gy_.ptr<float>(v);
+    const float* lx = last_gx_.ptr<float>(v);
+    const float* ly = last_gy_.ptr<float>(v);
+    const unsigned char* m = valid.ptr<unsigned char>(v);
+    const unsigned char* row = level_image.ptr<unsigned char>(v);
+    const unsigned char* up = level_image.ptr<unsigned char>(std::max(v - 1, 0));
+    const unsigned char* down = level_image.ptr<unsigned char>(std::min(v + 1, h - 1));
+    for (int u = 0; u < w; ++u) {
+      float gx = 0.0f, gy = 0.0f;
+      if (m[u] && u > 0 && u + 1 < w && v > 0 && v + 1 < h && m[u - 1] && m[u + 1]) {
+        gx = 0.5f * (static_cast<float>(row[u + 1]) - static_cast<float>(row[u - 1]));
+        gy = 0.5f * (static_cast<float>(down[u]) - static_cast<float>(up[u]));
+      }
+      cx[u] = gx;
+      cy[u] = gy;
+      const float both = gx * gx + gy * gy + lx[u] * lx[u] + ly[u] * ly[u];
+      if (both < 2.0f * min_g2) continue;
+      ++textured;
+      const float dx = gx - lx[u], dy = gy - ly[u];
+      changed += dx * dx + dy * dy >= 0.5f * both;
+    }
+  }
+  changed_share_ = textured > 0 ? static_cast<double>(changed) / textured : 0.0;
+  if (samples_ > 0 && changed_share_ < options_.min_changed_share) return false;
+  std::swap(cur_gx_, last_gx_);
+  std::swap(cur_gy_, last_gy_);
+  Update(valid);
+  return true;
+}
+
+void StaticRegionMask::Update(const cv::Mat& valid) {
+  const int w = valid.cols, h = valid.rows;
+  // Plain running mean over the first samples, then exponential (about `window` samples).
+  const float alpha = static_cast<float>(std::max(1.0 / (samples_ + 1), 1.0 / options_.window));
+  for (int v = 0; v < h; ++v) {
+    float* pgx = gx_.ptr<float>(v);
+    float* pgy = gy_.ptr<float>(v);
+    float* pe = energy_.ptr<float>(v);
+    const float* sx = last_gx_.ptr<float>(v);
+    const float* sy = last_gy_.ptr<float>(v);
+    for (int u = 0; u < w; ++u) {
+      pgx[u] += alpha * (sx[u] - pgx[u]);
+      pgy[u] += alpha * (sy[u] - pgy[u]);
+      pe[u] += alpha * (sx[u] * sx[u] + sy[u] * sy[u] - pe[u]);
+    }
+  }
+  ++samples_;
+  if (!active()) return;
+
+  // |G|^2 and E pooled over 3 x 3 pixels (sums of 9): fixed texture, however fine, keeps |G|^2 = E at every pixel,
+  // the floor's per-pixel 1 / N fluctuates less over 9.
+  fixed2_.create(valid.size(), CV_32F);
+  for (int v = 0; v < h; ++v) {
+    const float* pgx = gx_.ptr<float>(v);
+    const float* pgy = gy_.ptr<float>(v);
+    float* out = fixed2_.ptr<float>(v);
+    for (int u = 0; u < w; ++u) out[u] = pgx[u] * pgx[u] + pgy[u] * pgy[u];
+  }
+  BoxSum3(fixed2_, &pool_tmp_, &pool_fixed2_);
+  BoxSum3(energy_, &pool_tmp_, &pool_e_);
+  flagged_.create(valid.size(), CV_8UC1);
+  const float ratio = static_cast<float>(options_.fixed_fraction);
+  const float min_g2 = static_cast<float>(9.0 * options_.min_gradient * options_.min_gradient);
+  for (int v = 0; v < h; ++v) {
+    const float* pg = pool_fixed2_.ptr<float>(v);
+    const float* pe = pool_e_.ptr<float>(v);
+    const unsigned char* m = valid.ptr<unsigned char>(v);
+    unsigned char* out = flagged_.ptr<unsigned char>(v);
+    for (int u = 0; u < w; ++u) out[u] = (m[u] && pg[u] >= min_g2 && pg[u] >= ratio * pe[u]) ? 255 : 0;
+  }
+  if (options_.dilate_px > 0) {
+    Dilate(flagged_, options_.dilate_px, &dilate_tmp_, &mask_);
+  } else {
+    flagged_.copyTo(mask_);
+  }
+  int flagged = 0, total = 0;
+  for (int v = 0; v < h; ++v) {
+    const unsigned char* m = valid.ptr<unsigned char>(v);
+    const unsigned char* f = mask_.ptr<unsigned char>(v);
+    for (int u = 0; u < w; ++u) {
+      if (!m[u]) continue;
+      ++total;
+      flagged += f[u] != 0;
+    }
+  }
+  flagged_fraction_ = total > 0 ? static_cast<double>(flagged) / total : 0.0;
+}
+
+bool StaticRegionMask::Flagged(double u, double v) const {
+  if (!active() || mask_.empty()) return false;
+  const double scale = 1.0 / (1 << options_.level);
+  const int iu = static_cast<int>(std::lround(u * scale)), iv = static_cast<int>(std::lround(v * scale));
+  if (iu < 0 || iv < 0 || iu >= mask_.cols || iv >= mask_.rows) return false;
+  return mask_.at<unsigned char>(iv, iu) != 0;
+}
+
+void StaticRegionMask::FilterFeatures(FrameFeatures* features) const {
+  if (!active() || features == nullptr || features->empty()) return;
+  const std::size_t n = features->keypoints_px.size();
+  const bool has_points = features->points_cam_mm.size() == n;
+  const bool has_descriptors = features->descriptors.rows == static_cast<int>(n);
+  // Compacted in place; a descriptor buffer shared with someone else is copied first (not the case right after
+  // extraction).
+  if (has_descriptors && features->descriptors.u != nullptr && features->descriptors.u->refcount > 1)
+    features->descriptors = features->descriptors.clone();
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const cv::Point2f& pt = features->keypoints_px[i].pt;
+    if (Flagged(pt.x, pt.y)) continue;
+    if (kept != i) {
+      features->keypoints_px[kept] = features->keypoints_px[i];
+      if (has_points) features->points_cam_mm[kept] = features->points_cam_mm[i];
+      if (has_descriptors)
+        std::memcpy(features->descriptors.ptr(static_cast<int>(kept)), features->descriptors.ptr(static_cast<int>(i)),
+                    static_cast<std::size_t>(features->descriptors.cols * features->descriptors.elemSize()));
+    }
+    ++kept;
+  }
+  if (kept == n) return;
+  features->keypoints_px.resize(kept);
+  if (has_points) features->points_cam_mm.resize(kept);
+  if (has_descriptors) features->descriptors = features->descriptors.rowRange(0, static_cast<int>(kept));
+}
+
+}  // namespace optix::detail
