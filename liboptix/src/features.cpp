@@ -72,6 +72,13 @@ float IntensityCentroidAngleDeg(const cv::Mat& image, const cv::Point& centre, i
   return static_cast<float>(angle);
 }
 
+// Two 8-bit single-channel images of one size hold the same bytes (row by row: no temporary image per call).
+bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
+  for (int r = 0; r < a.rows; ++r)
+    if (std::memcmp(a.ptr(r), b.ptr(r), static_cast<std::size_t>(a.cols)) != 0) return false;
+  return true;
+}
+
 }  // namespace
 
 void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameFeatures* features) const {
@@ -90,7 +97,7 @@ void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameF
     UsableCache& cache = *usable_cache_;
     std::lock_guard<std::mutex> lock(cache.mutex);
     const bool same_mask = cache.size == image.size() && cache.mask.size() == mask.size() &&
-                           (mask.empty() || cv::countNonZero(cache.mask != mask) == 0);
+                           (mask.empty() || SameBytes(cache.mask, mask));
     if (!same_mask || cache.usable.empty()) {
       cv::Mat fresh(image.size(), CV_8UC1, cv::Scalar(0));
       if (image.cols > 2 * guard && image.rows > 2 * guard) {

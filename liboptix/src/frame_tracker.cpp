@@ -426,7 +426,12 @@ void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_dis
     aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
   }
   frame_prepared = false;
-  detail::SmoothForCheck(rectified, &key_image, &check_tmp);
+  if (check_prepared) {
+    std::swap(key_image, check_buffer);  // this frame, already smoothed for its warp check (the same operator)
+    check_prepared = false;
+  } else {
+    detail::SmoothForCheck(rectified, &key_image, &check_tmp);
+  }
   keyframe_ms += watch.ms();
   key_floor_distance_mm = floor_distance_mm;
   key_tilt_rad = tilt_rad;
@@ -728,11 +733,29 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     // Dense refinement on level 0, started from the direct result where it agrees with the feature fit (closer
     // to the optimum: fewer iterations), else from the feature fit. Either way the result is checked against
     // the feature fit below (photometric_max_correction_px).
-    if (direct_guess && difference_px(*direct_guess, T_key_cur) <= options.photometric_max_correction_px)
-      H_init = *direct_H_cur_key;
+    const bool from_direct =
+        direct_guess && difference_px(*direct_guess, T_key_cur) <= options.photometric_max_correction_px;
+    if (from_direct) H_init = *direct_H_cur_key;
     if (!frame_prepared) aligner.PrepareFrame(rectified, photometric_mask);
     frame_prepared = true;
-    const detail::PhotometricAligner::Result aligned = aligner.Align(H_init, 0, 0);
+    // The dense level 0 runs where the estimate carries over or nothing else measured it: a keyframe switch
+    // ahead (the test of step 4 on the feature fit; redone on the result below), a first pair, a failed direct
+    // check. A periodic check with an accepted direct result and a frame after a loss are relative to the
+    // keyframe and carry over nowhere: the pyramid levels refine them, as on a direct frame (levels 1..1 from the
+    // direct result, 2..1 from the feature fit).
+    const auto switch_ahead = [&](const SE2& T) {
+      return Overlap(T) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
+    };
+    const bool dense = switch_ahead(T_key_cur) || (!from_direct && lost_frames == 0);
+    detail::PhotometricAligner::Result aligned =
+        dense ? aligner.Align(H_init, 0, 0) : aligner.Align(H_init, from_direct ? 1 : kDirectCoarsestLevel, 1);
+    if (!dense && aligned.success) {
+      const SE2 T_check = detail::PlanarMotionToFloor(
+          detail::FitPlanarMotion(aligned.H_cur_key.inverse(), key_tilt_rad, init, half_extent, focal_px,
+                                  options.estimate_floor_distance, options.estimate_tilt),
+          key_floor_distance_mm);
+      if (switch_ahead(T_check)) aligned = aligner.Align(aligned.H_cur_key, 0, 0);
+    }
     result.timing.photometric_ms += watch.ms();
     result.photometric_rms = aligned.rms;
     if (aligned.success) {

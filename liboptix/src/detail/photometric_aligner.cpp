@@ -279,8 +279,8 @@ void PhotometricAligner::BuildDenseTemplate() {
   const cv::Mat& key_rectified = key_.level[0];
   const cv::Mat& valid_mask = geometry_.mask[0];
   const cv::Mat& smooth = key_.smooth0;
-  cv::Sobel(smooth, gx_, CV_32F, 1, 0, 1, 0.5);
-  cv::Sobel(smooth, gy_, CV_32F, 0, 1, 1, 0.5);
+  cv::Sobel(smooth, gx0_, CV_32F, 1, 0, 1, 0.5);
+  cv::Sobel(smooth, gy0_, CV_32F, 0, 1, 1, 0.5);
   const int block = options_.block_px;
   const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
   // At most pixels_per_block per block: reserved once (a growing vector of 64-byte rows copies megabytes).
@@ -294,10 +294,10 @@ void PhotometricAligner::BuildDenseTemplate() {
   // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot
   // (-1) in the normalized one: those bad pixels, dilated by 3x3 (the selection loop stays one pixel inside the
   // image, so the border never matters).
-  cv::compare(key_rectified, cv::Scalar(options_.saturation_level), saturated_, cv::CMP_GE);
+  cv::compare(key_rectified, cv::Scalar(options_.saturation_level), bad0_, cv::CMP_GE);
   cv::compare(smooth, cv::Scalar(0.0), hot_, cv::CMP_LT);
-  cv::bitwise_or(saturated_, hot_, saturated_);
-  cv::dilate(saturated_, saturated_, cv::Mat());
+  cv::bitwise_or(bad0_, hot_, bad0_);
+  cv::dilate(bad0_, bad0_, cv::Mat());
   for (int by = 1; by + 1 < key_rectified.rows; by += block) {
     for (int bx = 1; bx + 1 < key_rectified.cols; bx += block) {
       candidates_.clear();
@@ -305,9 +305,9 @@ void PhotometricAligner::BuildDenseTemplate() {
       const int x_end = std::min(bx + block, key_rectified.cols - 1);
       for (int v = by; v < y_end; ++v) {
         const unsigned char* m = valid_mask.ptr<unsigned char>(v);
-        const unsigned char* bad = saturated_.ptr<unsigned char>(v);
-        const float* pgx = gx_.ptr<float>(v);
-        const float* pgy = gy_.ptr<float>(v);
+        const unsigned char* bad = bad0_.ptr<unsigned char>(v);
+        const float* pgx = gx0_.ptr<float>(v);
+        const float* pgy = gy0_.ptr<float>(v);
         for (int u = bx; u < x_end; ++u) {
           if (m[u] == 0 || bad[u] != 0) continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
@@ -321,7 +321,7 @@ void PhotometricAligner::BuildDenseTemplate() {
         const cv::Point p = candidates_[k].second;
         const double xn = (p.x - center_px_.x()) / focal_px_, yn = (p.y - center_px_.y()) / focal_px_;
         // Gradient with respect to normalized coordinates.
-        const double gu = gx_.at<float>(p) * focal_px_, gv = gy_.at<float>(p) * focal_px_;
+        const double gu = gx0_.at<float>(p) * focal_px_, gv = gy0_.at<float>(p) * focal_px_;
         t.Add(xn, yn, smooth.at<float>(p), gu, gv);
       }
     }

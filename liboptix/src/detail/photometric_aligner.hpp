@@ -159,6 +159,7 @@ class PhotometricAligner {
   std::array<TemplateLevel, kLevels> levels_;
   // SetTemplate workspace.
   cv::Mat gx_, gy_, saturated_, hot_, level_f_;
+  cv::Mat gx0_, gy0_, bad0_;  // level 0 (BuildDenseTemplate): kept apart so no keyframe reallocates them
   std::vector<std::pair<float, cv::Point>> candidates_;
   std::vector<float> levels_sample_;
   std::vector<std::uint16_t> pyramid_row_;
