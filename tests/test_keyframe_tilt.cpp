@@ -5,14 +5,17 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
 using optix::detail::FitPlanarMotion;
 using optix::detail::FitPlanarMotionJointTilt;
+using optix::detail::HomographyGrid;
 using optix::detail::JointTiltFit;
 using optix::detail::KeyframeTiltChain;
 using optix::detail::PlanarMotion;
+using optix::detail::SampleHomographyGrid;
 using optix::detail::SimilarityHomography;
 using optix::detail::TiltHomography;
 
@@ -59,7 +62,8 @@ TEST_CASE("Joint tilt fit recovers the absolute keyframe and frame tilts from a 
     CHECK((fit.motion.tilt_cur_rad - truth.tilt_cur_rad).norm() < 0.002 * kDeg);
     CHECK(std::abs(fit.motion.sigma - truth.sigma) < 1e-6);
     CHECK(std::abs(fit.motion.theta_rad - truth.theta_rad) < 1e-6);
-    CHECK((fit.motion.t - truth.t).norm() < 1e-6);
+    // The grid spans the keyframe-frame overlap only (SampleHomographyGrid): less leverage against the broad prior.
+    CHECK((fit.motion.t - truth.t).norm() < 3e-6);
     CHECK(fit.motion.rms_px < 1e-4);
     CHECK(fit.tilt_key_sigma_rad < 0.05 * kDeg);
   }
@@ -78,8 +82,34 @@ TEST_CASE("A wrong keyframe tilt biases the fixed-tilt fit's scale, the joint fi
   const JointTiltFit joint =
       FitPlanarMotionJointTilt(H, Eigen::Vector2d::Zero(), 0.15 * kDeg, init, kHalfExtent, kFocalPx, 0.05, true, true);
   REQUIRE(joint.success);
-  CHECK(std::abs(joint.motion.sigma - 1.0) < 1e-5);
-  CHECK(std::abs(joint.motion.theta_rad) < 1e-5);
+  // At least 90 % of the bias removed (the tilt prior, 0.15 deg, pulls against data from the overlap only).
+  CHECK(std::abs(joint.motion.sigma - 1.0) < 0.1 * std::abs(fixed.sigma - 1.0));
+  CHECK(std::abs(joint.motion.theta_rad) < 5e-5);
+}
+
+TEST_CASE("The model fits sample the homography where keyframe and frame overlap", "[keyframe_tilt]") {
+  // A keyframe step of 0.3 view units along +y (and a little x): the grid must lie in the current view and map
+  // into the keyframe view (where the homography was measured), spanning the overlap.
+  const PlanarMotion truth = Motion(2.0, 1.0, 0.05, 0.3, 0.0, 0.0);
+  const Eigen::Matrix3d H = ModelHomography(truth, Eigen::Vector2d::Zero());
+  HomographyGrid samples, targets;
+  SampleHomographyGrid(H, kHalfExtent, &samples, &targets);
+  double min_y = 1e9, max_y = -1e9;
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    CHECK(std::abs(samples[k].x()) <= kHalfExtent.x() + 1e-12);
+    CHECK(std::abs(samples[k].y()) <= kHalfExtent.y() + 1e-12);
+    // Inside the keyframe view up to the rotated box corners (2 deg: 2 * 0.38 * sin 2 deg = 0.027).
+    CHECK(std::abs(targets[k].x()) <= kHalfExtent.x() + 0.03);
+    CHECK(std::abs(targets[k].y()) <= kHalfExtent.y() + 0.03);
+    min_y = std::min(min_y, samples[k].y());
+    max_y = std::max(max_y, samples[k].y());
+  }
+  // The overlap's extent along the step: the view height less about the step.
+  CHECK(max_y - min_y == Approx(2.0 * kHalfExtent.y() - 0.3).margin(0.03));
+  // Without motion the grid spans the whole view.
+  SampleHomographyGrid(Eigen::Matrix3d::Identity(), kHalfExtent, &samples, &targets);
+  CHECK(samples.front().x() == Approx(-kHalfExtent.x()));
+  CHECK(samples.back().y() == Approx(kHalfExtent.y()));
 }
 
 TEST_CASE("With the relative tilt held, the joint fit finds the common absolute tilt", "[keyframe_tilt]") {
@@ -94,9 +124,9 @@ TEST_CASE("With the relative tilt held, the joint fit finds the common absolute 
   const JointTiltFit fit =
       FitPlanarMotionJointTilt(H, Eigen::Vector2d::Zero(), 0.15 * kDeg, init, kHalfExtent, kFocalPx, 0.05, true, false);
   REQUIRE(fit.success);
-  CHECK((fit.tilt_key_rad - tilt).norm() < 0.002 * kDeg);
+  CHECK((fit.tilt_key_rad - tilt).norm() < 0.004 * kDeg);
   CHECK((fit.motion.tilt_cur_rad - fit.tilt_key_rad).norm() < 1e-12);
-  CHECK(std::abs(fit.motion.sigma - truth.sigma) < 1e-6);
+  CHECK(std::abs(fit.motion.sigma - truth.sigma) < 3e-6);
   CHECK((fit.motion.t - truth.t).norm() < 1e-5);
 }
 

@@ -46,9 +46,32 @@ Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& H, const Eigen::Vector2d&
 void SampleHomographyGrid(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& half_extent,
                           HomographyGrid* samples, HomographyGrid* targets) {
   constexpr int n = kHomographyGridSize;
+  // The homography is measured only where keyframe and frame overlap; elsewhere it is an extrapolation whose
+  // projective part is noise. So the grid spans the overlap: the current view intersected with the bounding box
+  // of the keyframe view mapped into it (the whole view when that leaves less than a fifth of it per axis).
+  Eigen::Vector2d lo = -half_extent, hi = half_extent;
+  const Eigen::Matrix3d H_cur_key = H_key_cur.inverse();
+  Eigen::Vector2d key_lo(1e9, 1e9), key_hi(-1e9, -1e9);
+  bool finite = H_cur_key.allFinite();
+  for (int c = 0; c < 4 && finite; ++c) {
+    const Eigen::Vector2d corner((c & 1 ? 1.0 : -1.0) * half_extent.x(), (c & 2 ? 1.0 : -1.0) * half_extent.y());
+    const Eigen::Vector3d y = H_cur_key * Eigen::Vector3d(corner.x(), corner.y(), 1.0);
+    finite = std::isfinite(y.x() / y.z()) && std::isfinite(y.y() / y.z()) && y.z() > 0.0;
+    key_lo = key_lo.cwiseMin(y.head<2>() / y.z());
+    key_hi = key_hi.cwiseMax(y.head<2>() / y.z());
+  }
+  if (finite) {
+    const Eigen::Vector2d o_lo = lo.cwiseMax(key_lo), o_hi = hi.cwiseMin(key_hi);
+    if (((o_hi - o_lo).array() >= 0.4 * half_extent.array()).all()) {
+      lo = o_lo;
+      hi = o_hi;
+    }
+  }
+  const Eigen::Vector2d centre = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) {
-      const Eigen::Vector2d x((2.0 * i / (n - 1) - 1.0) * half_extent.x(), (2.0 * j / (n - 1) - 1.0) * half_extent.y());
+      const Eigen::Vector2d x(centre.x() + (2.0 * i / (n - 1) - 1.0) * half.x(),
+                              centre.y() + (2.0 * j / (n - 1) - 1.0) * half.y());
       (*samples)[i * n + j] = x;
       (*targets)[i * n + j] = ApplyHomography(H_key_cur, x);
     }

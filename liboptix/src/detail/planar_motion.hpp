@@ -36,8 +36,12 @@ Eigen::Matrix3d SimilarityHomography(const PlanarMotion& motion);
 /// Point x (normalized) mapped by the homography H.
 Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& H, const Eigen::Vector2d& x);
 
-/// The view sampled for the model fits: a kHomographyGridSize^2 grid of normalized points spanning +-half_extent
-/// (`samples`) and their images under H_key_cur (`targets`). Fixed size: no allocation on the per-frame path.
+/// The view sampled for the model fits: a kHomographyGridSize^2 grid of normalized points (`samples`) and their
+/// images under H_key_cur (`targets`). The grid spans the part of the current view (+-half_extent) that overlaps
+/// the keyframe view (the bounding box of the keyframe view mapped by H_key_cur^-1, clipped to the view), where
+/// the homography was measured; outside it the homography is an extrapolation whose projective part is noise
+/// (fitting it there biased the keyframe floor-distance chain by ~1e-4 per switch on low-contrast floors). The
+/// whole view when the overlap is under a fifth of it along an axis. Fixed size: no allocation per frame.
 constexpr int kHomographyGridSize = 5;
 using HomographyGrid = std::array<Eigen::Vector2d, kHomographyGridSize * kHomographyGridSize>;
 void SampleHomographyGrid(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& half_extent,
