@@ -2,8 +2,41 @@
 //
 // For every thesis motion pattern x floor texture x condition it renders the sequence in memory (optix_sim), feeds
 // the same frames to both tracker modes, accumulates T_prev_cur into a base trajectory and evaluates it against the
-// truth with optix/trajectory_metrics.hpp: translation drift (% of distance), rotation drift (% of cumulative
-// rotation), final errors, lost frames and tracking frames per second. Prints a markdown table.
+// truth with optix/trajectory_metrics.hpp and prints a markdown table. Columns:
+//   trans drift %  final translation error / path length (the issue-4 target metric)
+//   envelope %     max over the path, past 100 mm, of translation error / distance travelled so far: the thesis's
+//                  open-loop measure (section 3.4.2, Fig. 51: error at stops along the path against the distance
+//                  travelled, bounded by the 0.75 % envelope); unlike the final error it does not let errors cancel
+//                  on back-and-forth patterns
+//   max mm         largest translation error anywhere along the path
+//   revisit mm     largest open-loop error at returns to a saved point (within 1 mm of it, relative to the pose
+//                  estimated when saving): what the thesis's repositioning tasks (Figs. 53-56) would see without
+//                  loop closure; "-" for patterns without saved points
+//   rot drift %    |final yaw error| / cumulative rotation ("n/a" below 5 deg)
+//   wave bound %   realistic / occluded only, from the simulator's truth: the error the floor-height wave alone
+//                  leaves an ideal tracker on the optix run's keyframes, "estimator / fixed" (FloorWaveBound below):
+//                  the absolute floor distance is unobservable from floor images, so this is the physical floor
+//                  for the floor-distance estimator, and for a tracker that does not estimate the distance at all
+//   lost, degraded, keyframes, frames/s (tracking only, not rendering)
+//
+// Paths (defaults; --length L sets every pattern's length to L, "pattern@L" one pattern's). They follow the
+// thesis's C-arm tests in a simulated OR (thesis section 2.3.4, results section 3.4):
+//   straight      1750 mm one way, stopping every 500 mm: the open-loop translation test (Fig. 33) pushed the
+//                 C-arm over "distances up to approximately 3.5 m, which is approximately twice the length of a
+//                 conventional operating room table", stopping at intervals; 1750 mm is one table length.
+//   straight@400  the same over 400 mm: the short-path row where the floor-height wave dominates (wave bound).
+//   rotation      30 deg and back (60 deg cumulative) about a pivot off the camera (Fig. 34; "largest rotations
+//                 ... approximately 30 deg in a single direction ... back-and-forth ... approximately 60 deg").
+//   side-to-side  A-B-A-B along the table, 600 mm legs, 1.8 m in all (Fig. 35, "up to the full length of the
+//                 patient table").
+//   in-and-out    A-B-A-B away from the table, 400 mm legs, 1.2 m in all (Fig. 36, "moved fully away").
+//   oblique       A-B-A-B along the table with 30 deg of yaw between the points, 600 mm legs, 1.8 m (Fig. 37).
+//   four-points   four points in a 400 mm square, each visited and revisited once, about 1.8 m (Fig. 38).
+//   random        a smooth random path of 1750 mm arc length parameter (about 1.35 m of base travel, 220 deg of
+//                 turning; not a thesis pattern).
+// So every pattern covers 1.2-1.8 m, the thesis's table length; the thesis's 3.5 m runs are left out for run
+// time (the drift per distance of the optix tracker does not grow with length beyond the keyframe chain).
+// Speed 60 mm/s at 8 fps (the thesis tracked at 8 fps).
 //
 // Conditions
 //   clean      calibration exact, no disturbance, no motion blur
@@ -21,8 +54,11 @@
 //   (default all; "none": sensor noise only), for error-budget runs; the condition is labelled e.g.
 //   realistic[wobble].
 // --variants "anchored tilt-on anchored+tilt-on": extra optix trackers on the same frames, rows "optix:<variant>"
-//   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt).
-// Defaults keep the run to a few minutes on a laptop core: 644x482, 8 fps, 60 mm/s, 400 mm paths.
+//   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
+//   off; kftilt-off: estimate_keyframe_tilt off; direct-off: direct_tracking off).
+// Clean frames do not depend on the seed: the clean condition runs once (the first seed).
+// Run time: about 0.2 s of CPU per frame (rendering most of it), ~1600 frames per texture x condition at the
+// defaults; the run time is printed at the end.
 // The table starts with a line <!-- bench_drift --> so a results script can splice it into docs.
 #include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
@@ -32,7 +68,9 @@
 #include "optix/sim/trajectory.hpp"
 #include "optix/trajectory_metrics.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -49,9 +87,9 @@ struct Args {
   int width = 644, height = 482;
   double fps = 8.0;
   double speed_mm_s = 60.0;
-  double length_mm = 400.0;
-  std::vector<std::string> patterns = {"straight", "rotation",    "side-to-side", "in-and-out",
-                                       "oblique",  "four-points", "random"};
+  double length_mm = 0.0;  // --length: one length for every pattern; 0: the thesis defaults (DefaultLengthMm)
+  std::vector<std::string> patterns = {"straight", "straight@400", "rotation",    "side-to-side",
+                                       "in-and-out", "oblique",    "four-points", "random"};
   std::vector<std::string> textures = {"terrazzo", "speckle"};
   std::vector<std::string> conditions = {"clean", "realistic"};
   int threads = 2;
@@ -75,6 +113,34 @@ std::vector<std::string> Split(const std::string& text) {
   std::vector<std::string> out;
   for (std::string word; in >> word;) out.push_back(word);
   return out;
+}
+
+constexpr const char* kVariantWords = "anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off";
+
+// Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
+// False on an unknown word.
+bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
+  std::string words = variant;
+  for (char& c : words)
+    if (c == '+') c = ' ';
+  for (const std::string& word : Split(words)) {
+    if (word == "anchored") {
+      options->floor_mean_window_mm = 0.0;  // distance chain anchored at the first keyframe
+    } else if (word == "tilt-on") {
+      options->estimate_tilt = true;
+    } else if (word == "tilt-off") {
+      options->estimate_tilt = false;
+    } else if (word == "fixed-distance") {
+      options->estimate_floor_distance = false;  // the calibrated floor distance throughout
+    } else if (word == "kftilt-off") {
+      options->estimate_keyframe_tilt = false;
+    } else if (word == "direct-off") {
+      options->direct_tracking = false;  // features + dense refinement on every frame
+    } else {
+      return false;
+    }
+  }
+  return !words.empty();
 }
 
 bool Parse(int argc, char** argv, Args* args) {
@@ -115,10 +181,10 @@ bool Parse(int argc, char** argv, Args* args) {
       }
     } else if (flag == "--variants") {
       args->variants = Split(value);
+      FrameTrackerOptions probe;
       for (const std::string& v : args->variants) {
-        if (v.find("tilt-on") == std::string::npos && v.find("tilt-off") == std::string::npos &&
-            v.find("anchored") == std::string::npos) {
-          std::cerr << "bench_drift: unknown variant " << v << " (tilt-on, tilt-off, anchored, joined by +)\n";
+        if (!ApplyVariant(v, &probe)) {
+          std::cerr << "bench_drift: unknown variant " << v << " (" << kVariantWords << ", joined by +)\n";
           return false;
         }
       }
@@ -145,8 +211,8 @@ bool Parse(int argc, char** argv, Args* args) {
       return false;
     }
   }
-  if (!(args->fps > 0.0) || !(args->speed_mm_s > 0.0) || !(args->length_mm > 0.0) || args->threads < 1) {
-    std::cerr << "bench_drift: --fps, --speed, --length and --threads must be positive\n";
+  if (!(args->fps > 0.0) || !(args->speed_mm_s > 0.0) || !(args->length_mm >= 0.0) || args->threads < 1) {
+    std::cerr << "bench_drift: --fps, --speed and --threads must be positive, --length >= 0\n";
     return false;
   }
   return true;
@@ -154,6 +220,86 @@ bool Parse(int argc, char** argv, Args* args) {
 
 
 SE2 CameraPose(const SE2& T_world_base, const CameraCalibration& calib) { return T_world_base * calib.T_base_cam; }
+
+// Default path of each pattern, after the thesis's C-arm tests (section 2.3.4, results section 3.4); see the header
+// comment. For straight / in-and-out / side-to-side / oblique: the leg length; four-points: the side of the square
+// the points are drawn in; random: the path length; rotation: unused (30 deg about a pivot).
+double DefaultLengthMm(sim::TrajectoryKind kind) {
+  switch (kind) {
+    case sim::TrajectoryKind::kStraight: return 1750.0;
+    case sim::TrajectoryKind::kSideToSide: return 600.0;
+    case sim::TrajectoryKind::kInAndOut: return 400.0;
+    case sim::TrajectoryKind::kOblique: return 600.0;
+    case sim::TrajectoryKind::kFourPoints: return 400.0;
+    case sim::TrajectoryKind::kRandom: return 1750.0;
+    case sim::TrajectoryKind::kRotation: return 400.0;
+  }
+  return 400.0;
+}
+
+// "name" or "name@LENGTH_MM" -> trajectory kind and length (0: default). False on a bad spec.
+bool ParsePatternSpec(const std::string& spec, sim::TrajectoryKind* kind, double* length_mm) {
+  const std::size_t at = spec.find('@');
+  *length_mm = 0.0;
+  if (at != std::string::npos) {
+    char* end = nullptr;
+    *length_mm = std::strtod(spec.c_str() + at + 1, &end);
+    if (end == spec.c_str() + at + 1 || *end != '\0' || !(*length_mm > 0.0)) return false;
+  }
+  return sim::ParseTrajectoryKind(spec.substr(0, at), kind);
+}
+
+// What the floor-height wave alone costs an ideal tracker on this path (from the simulator's truth): the keyframes
+// of the optix run measure their motion exactly, at the scale of a keyframe floor distance d_est instead of the
+// true d_true = d_cal - h (h: floor height under the camera at the keyframe), so the position error is
+// sum over keyframes of (step to the next keyframe or the last frame) x (d_est / d_true - 1).
+//   estimator: d_est from FloorScaleEstimator's formula (frame_tracker.hpp floor_mean_window_mm) fed the exact
+//              height ratios d_true,k / d_true,k-1: the absolute level is unobservable from images and comes from the
+//              calibration as the mean over the travelled path; the best this estimator can do.
+//   fixed:     d_est = d_cal (no height estimation): the error is the path's own mean floor height.
+struct WaveBound {
+  double estimator_pct = 0.0, fixed_pct = 0.0;
+};
+WaveBound FloorWaveBound(const std::vector<Eigen::Vector2d>& cam_path_mm, const std::vector<double>& height_mm,
+                         const std::vector<int>& keyframes, double d_cal_mm, double window_mm, double path_mm) {
+  WaveBound bound;
+  if (keyframes.empty() || !(path_mm > 0.0)) return bound;
+  Eigen::Vector2d err_est = Eigen::Vector2d::Zero(), err_fix = Eigen::Vector2d::Zero();
+  double chain = 0.0, previous_chain = 0.0, sum = 0.0, weight = 0.0, offset = std::log(d_cal_mm);
+  const double log_d0 = std::log(d_cal_mm - height_mm[static_cast<std::size_t>(keyframes[0])]);
+  for (std::size_t i = 0; i < keyframes.size(); ++i) {
+    const std::size_t k = static_cast<std::size_t>(keyframes[i]);
+    const double d_true = d_cal_mm - height_mm[k];
+    if (i > 0) {
+      const std::size_t prev = static_cast<std::size_t>(keyframes[i - 1]);
+      previous_chain = chain;
+      chain = std::log(d_true) - log_d0;
+      const double s_mm = (cam_path_mm[k] - cam_path_mm[prev]).norm();
+      if (window_mm > 0.0 && s_mm > 0.0) {
+        const double keep = std::exp(-s_mm / window_mm);
+        sum = keep * sum + s_mm * 0.5 * (previous_chain + chain);
+        weight = keep * weight + s_mm;
+        offset = std::log(d_cal_mm) - sum / weight;
+      }
+    }
+    const double d_est = i == 0 ? d_cal_mm : std::clamp(std::exp(chain + offset), d_cal_mm - 10.0, d_cal_mm + 10.0);
+    const std::size_t next = i + 1 < keyframes.size() ? static_cast<std::size_t>(keyframes[i + 1]) : cam_path_mm.size() - 1;
+    const Eigen::Vector2d step = cam_path_mm[next] - cam_path_mm[k];
+    err_est += step * (d_est / d_true - 1.0);
+    err_fix += step * (d_cal_mm / d_true - 1.0);
+  }
+  bound.estimator_pct = 100.0 * err_est.norm() / path_mm;
+  bound.fixed_pct = 100.0 * err_fix.norm() / path_mm;
+  return bound;
+}
+
+// Trajectory events (save / target / untarget at a time) as evaluation events at the first frame at or after them.
+std::vector<TrajectoryEvent> FrameEvents(const sim::Trajectory& trajectory, double fps) {
+  std::vector<TrajectoryEvent> events;
+  for (const sim::TrajectoryEvent& e : trajectory.events())
+    events.push_back(TrajectoryEvent{static_cast<std::int64_t>(std::ceil(e.t_s * fps - 1e-9)), e.command, e.name});
+  return events;
+}
 
 struct RunResult {
   TrajectoryEvaluation eval;
@@ -175,8 +321,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::MildBarrelDistortion());
-  std::printf("# bench_drift: %dx%d, %.1f fps, %.0f mm/s, %.0f mm paths, estimate_tilt %s, floor window %.0f mm\n",
-              args.width, args.height, args.fps, args.speed_mm_s, args.length_mm, args.estimate_tilt ? "on" : "off",
+  char lengths[64] = "thesis pattern lengths";
+  if (args.length_mm > 0.0) std::snprintf(lengths, sizeof(lengths), "%.0f mm paths", args.length_mm);
+  std::printf("# bench_drift: %dx%d, %.1f fps, %.0f mm/s, %s, estimate_tilt %s, floor window %.0f mm\n",
+              args.width, args.height, args.fps, args.speed_mm_s, lengths, args.estimate_tilt ? "on" : "off",
               args.floor_window_mm);
   std::printf("# command:");
   for (int i = 0; i < argc; ++i) {
@@ -185,12 +333,12 @@ int main(int argc, char** argv) {
   }
   std::printf("\n\n<!-- bench_drift -->\n");
   std::printf(
-      "| pattern | texture | condition | seed | mode | path mm | rot deg | trans drift %% | rot drift %% | "
-      "final mm | final deg | lost | degraded | keyframes | frames/s |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "| pattern | texture | condition | seed | mode | path mm | rot deg | trans drift %% | envelope %% | max mm | "
+      "revisit mm | rot drift %% | final mm | final deg | wave bound %% | lost | degraded | keyframes | frames/s |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   std::fflush(stdout);
   struct Worst {
-    double trans = 0.0, rot = 0.0;
+    double trans = 0.0, envelope = 0.0, rot = 0.0;
     int lost = 0;
   };
   std::vector<std::pair<std::string, Worst>> worst;  // key: condition/mode
@@ -201,21 +349,28 @@ int main(int argc, char** argv) {
     return worst.back().second;
   };
 
+  const auto run_start = std::chrono::steady_clock::now();
   for (const std::string& pattern : args.patterns) {
     sim::TrajectoryOptions to;
-    if (!sim::ParseTrajectoryKind(pattern, &to.kind)) {
-      std::cerr << "bench_drift: unknown pattern " << pattern << "\n";
+    double spec_length_mm = 0.0;
+    if (!ParsePatternSpec(pattern, &to.kind, &spec_length_mm)) {
+      std::cerr << "bench_drift: unknown pattern " << pattern << " (a pattern name, optionally @LENGTH_MM)\n";
       return 2;
     }
+    const double length_mm =
+        spec_length_mm > 0.0 ? spec_length_mm : args.length_mm > 0.0 ? args.length_mm : DefaultLengthMm(to.kind);
     to.speed_mm_s = args.speed_mm_s;
     to.yaw_rate_deg_s = 15.0;
-    to.length_mm = args.length_mm;
-    to.region_mm = args.length_mm;
+    to.length_mm = length_mm;
+    to.region_mm = length_mm;
     to.rotation_deg = 30.0;
     to.repetitions = 1;
     to.dwell_s = 0.25;
-    to.events = false;
+    // The thesis stopped the C-arm at small intervals along its open-loop translation runs (section 2.3.4.1).
+    if (to.kind == sim::TrajectoryKind::kStraight && length_mm > 1000.0) to.stop_every_mm = 500.0;
+    to.events = true;  // save / target events only mark the saved points (revisit column); the path is the same
     const sim::Trajectory trajectory = sim::MakeTrajectory(to);
+    const std::vector<TrajectoryEvent> events = FrameEvents(trajectory, args.fps);
     const int num_frames = static_cast<int>(trajectory.duration_s() * args.fps) + 1;
     std::vector<Eigen::Vector2d> path;
     for (int k = 0; k < num_frames; ++k)
@@ -231,6 +386,8 @@ int main(int argc, char** argv) {
       const auto texture = sim::MakeFloorTexture(tex_options);
       for (const std::string& condition : args.conditions) {
         for (const std::uint64_t seed : args.seeds) {
+          // Clean frames do not depend on the disturbance seed: one run.
+          if (condition == "clean" && seed != args.seeds.front()) continue;
           sim::DisturbanceOptions dist_options;
           dist_options.seed = seed;
           sim::RenderOptions render;
@@ -276,9 +433,7 @@ int main(int argc, char** argv) {
             options.floor_mean_window_mm = args.floor_window_mm;
             if (m >= 2) {
               const std::string& variant = args.variants[m - 2];
-              if (variant.find("tilt-on") != std::string::npos) options.estimate_tilt = true;
-              if (variant.find("tilt-off") != std::string::npos) options.estimate_tilt = false;
-              if (variant.find("anchored") != std::string::npos) options.floor_mean_window_mm = 0.0;
+              ApplyVariant(variant, &options);  // validated in Parse
               modes.push_back(TrackerMode::kOptix);
               labels.push_back("optix:" + variant);
             }
@@ -288,10 +443,15 @@ int main(int argc, char** argv) {
           std::vector<SE2> T_world_cam_est(modes.size(), CameraPose(SE2(), calibration));
           std::vector<std::vector<TrajectorySample>> estimates(modes.size());
           std::vector<TrajectorySample> truth;
+          std::vector<int> optix_keyframes;  // frames where the (first) optix tracker switched keyframe
+          std::vector<double> height_mm;     // floor height under the camera, truth
+          std::vector<Eigen::Vector2d> cam_path_mm;
           for (int k = 0; k < num_frames; ++k) {
             const double t_s = k / args.fps;
             const SE2 T_world_base = trajectory.PoseAt(t_s);
             truth.push_back(TrajectorySample{k, t_s, T_world_base});
+            cam_path_mm.push_back(CameraPose(T_world_base, calibration).translation_mm());
+            height_mm.push_back(disturbances.FloorHeightMm(cam_path_mm.back()));
             sim::RenderOptions frame_render = render;
             disturbances.ApplyTo(k, t_s, &frame_render);
             const SE2 start = CameraPose(trajectory.PoseAt(t_s - 0.5 * exposure_s), calibration);
@@ -306,25 +466,36 @@ int main(int argc, char** argv) {
               if (r.status == TrackStatus::kLost) ++results[m].lost;
               if (r.status == TrackStatus::kDegraded) ++results[m].degraded;
               if (r.keyframe_changed) ++results[m].keyframes;
+              if (m == 0 && r.keyframe_changed) optix_keyframes.push_back(k);
               if (k > 0) T_world_cam_est[m] = T_world_cam_est[m] * r.T_prev_cur;
               estimates[m].push_back(TrajectorySample{k, t_s, T_world_cam_est[m] * calibration.T_base_cam.inverse()});
             }
           }
           for (std::size_t m = 0; m < modes.size(); ++m) {
             EvaluationOptions eval_options;
-            results[m].eval = EvaluateTrajectory(AssociateByFrame(truth, estimates[m]), {}, eval_options);
+            results[m].eval = EvaluateTrajectory(AssociateByFrame(truth, estimates[m]), events, eval_options);
             const TrajectoryEvaluation& e = results[m].eval;
             // Rotation drift is a ratio to the cumulative rotation: meaningless for (nearly) straight paths.
             const bool has_rotation = e.cumulative_rotation_deg >= 5.0;
-            char rot[32] = "n/a";
+            char rot[32] = "n/a", revisit[32] = "-", wave[48] = "-";
             if (has_rotation) std::snprintf(rot, sizeof(rot), "%.3f", e.rotation_drift_pct);
-            std::printf("| %s | %s | %s | %llu | %s | %.0f | %.0f | %.4f | %s | %.3f | %.4f | %d | %d | %d | %.1f |\n",
-                        pattern.c_str(), texture_name.c_str(), condition_label.c_str(), static_cast<unsigned long long>(seed),
-                        labels[m].c_str(), e.path_length_mm, e.cumulative_rotation_deg, e.translation_drift_pct, rot,
-                        e.final_translation_error_mm, e.final_rotation_error_deg, results[m].lost, results[m].degraded,
-                        results[m].keyframes, results[m].frames / results[m].track_s);
+            if (e.repositioning_error_mm.n > 0) std::snprintf(revisit, sizeof(revisit), "%.3f", e.repositioning_error_mm.max);
+            if (dist_options.floor.wave_amplitude_mm > 0.0) {
+              const WaveBound b = FloorWaveBound(cam_path_mm, height_mm, optix_keyframes, calibration.floor_distance_mm,
+                                                 args.floor_window_mm, e.path_length_mm);
+              std::snprintf(wave, sizeof(wave), "%.4f / %.4f", b.estimator_pct, b.fixed_pct);
+            }
+            std::printf(
+                "| %s | %s | %s | %llu | %s | %.0f | %.0f | %.4f | %.4f | %.3f | %s | %s | %.3f | %.4f | %s | %d | %d | %d "
+                "| %.1f |\n",
+                pattern.c_str(), texture_name.c_str(), condition_label.c_str(), static_cast<unsigned long long>(seed),
+                labels[m].c_str(), e.path_length_mm, e.cumulative_rotation_deg, e.translation_drift_pct,
+                e.translation_envelope_pct, e.max_translation_error_mm, revisit, rot, e.final_translation_error_mm,
+                e.final_rotation_error_deg, wave, results[m].lost, results[m].degraded, results[m].keyframes,
+                results[m].frames / results[m].track_s);
             Worst& w = worst_of(condition_label + " / " + labels[m]);
             w.trans = std::max(w.trans, e.translation_drift_pct);
+            w.envelope = std::max(w.envelope, e.translation_envelope_pct);
             if (has_rotation) w.rot = std::max(w.rot, e.rotation_drift_pct);
             w.lost += results[m].lost;
           }
@@ -333,8 +504,13 @@ int main(int argc, char** argv) {
       }
     }
   }
-  std::printf("\n| condition / mode | worst trans drift %% | worst rot drift %% | lost frames |\n|---|---|---|---|\n");
+  std::printf(
+      "\n| condition / mode | worst trans drift %% | worst envelope %% | worst rot drift %% | lost frames |\n"
+      "|---|---|---|---|---|\n");
   for (const auto& w : worst)
-    std::printf("| %s | %.4f | %.3f | %d |\n", w.first.c_str(), w.second.trans, w.second.rot, w.second.lost);
+    std::printf("| %s | %.4f | %.4f | %.3f | %d |\n", w.first.c_str(), w.second.trans, w.second.envelope, w.second.rot,
+                w.second.lost);
+  std::printf("\nRun time: %.0f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count());
   return 0;
 }
