@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <vector>
@@ -262,4 +263,73 @@ TEST_CASE("Rectifier rejects bad options and bad frames", "[rectifier][errors]")
   cv::Mat out;
   CHECK_THROWS_AS(rectifier.Rectify(cv::Mat(240, 320, CV_8UC3, cv::Scalar(0, 0, 0)), &out), std::invalid_argument);
   CHECK_THROWS_AS(rectifier.Rectify(cv::Mat(241, 320, CV_8UC1, cv::Scalar(0)), &out), std::invalid_argument);
+}
+
+TEST_CASE("RectifyHalf gives pyramid level 1 of the rectified view", "[rectifier][half]") {
+  // A finer texture than Texture() (period ~6 mm, about 8 rectified px): the smoothing before the resampling
+  // matters. The half image must agree with pyrDown of the full-resolution rectification (the aligner's level 1),
+  // pixel (i, j) at rectified (2i, 2j), to a small fraction of the texture's contrast.
+  const CameraCalibration calib = TiltedAnisotropicCalibration();
+  const FloorCamera camera(calib);
+  auto fine = [](const Eigen::Vector2d& p) {
+    return 128.0 + 60.0 * std::sin(0.9 * p.x()) * std::cos(0.7 * p.y()) + 30.0 * std::sin(0.35 * (p.x() + p.y()));
+  };
+  cv::Mat source(calib.image_height, calib.image_width, CV_8UC1, cv::Scalar(0));
+  for (int v = 0; v < source.rows; ++v) {
+    for (int u = 0; u < source.cols; ++u) {
+      Eigen::Vector2d floor;
+      if (camera.PixelToFloor(Eigen::Vector2d(u, v), &floor))
+        source.at<unsigned char>(v, u) = cv::saturate_cast<unsigned char>(fine(floor));
+    }
+  }
+  const Rectifier rectifier(camera, RectifierOptions{});
+  cv::Mat full, half, scratch, expected;
+  rectifier.Rectify(source, &full);
+  rectifier.RectifyHalf(source, &half, &scratch);
+  REQUIRE(half.type() == CV_8UC1);
+  REQUIRE(half.cols == (full.cols + 1) / 2);
+  REQUIRE(half.rows == (full.rows + 1) / 2);
+  cv::pyrDown(full, expected);
+  const cv::Mat& mask = rectifier.valid_mask();
+  double sum = 0.0, sum_expected = 0.0, mean_expected = 0.0;
+  int count = 0, invalid_nonzero = 0;
+  std::vector<double> e;
+  for (int i = 0; i < half.rows; ++i) {
+    for (int j = 0; j < half.cols; ++j) {
+      const int value = half.at<unsigned char>(i, j);
+      // Full support of both filters inside the valid view (5 x 5 around the pixel).
+      bool inside = true;
+      for (int dv = -3; dv <= 3 && inside; ++dv)
+        for (int du = -3; du <= 3 && inside; ++du) {
+          const int v = 2 * i + dv, u = 2 * j + du;
+          inside = v >= 0 && u >= 0 && v < mask.rows && u < mask.cols && mask.at<unsigned char>(v, u) != 0;
+        }
+      if (!inside) {
+        // Pixels whose source position is outside the image read black, as in Rectify.
+        if (2 * i < full.rows && 2 * j < full.cols && rectifier.map_x().at<float>(2 * i, 2 * j) < -1.0f)
+          invalid_nonzero += value != 0;
+        continue;
+      }
+      const double x = expected.at<unsigned char>(i, j);
+      sum += std::abs(value - x);
+      sum_expected += x;
+      e.push_back(x);
+      ++count;
+    }
+  }
+  REQUIRE(count > static_cast<int>(half.total() / 2));
+  mean_expected = sum_expected / count;
+  double var = 0.0;
+  for (double x : e) var += (x - mean_expected) * (x - mean_expected);
+  const double stddev = std::sqrt(var / count);
+  INFO("mean |half - pyrDown(full)| " << sum / count << " grey levels, texture std " << stddev);
+  CHECK(stddev > 20.0);
+  CHECK(sum / count < 0.1 * stddev);
+  CHECK(invalid_nonzero == 0);
+  cv::Mat reused = half;
+  rectifier.RectifyHalf(source, &half, &scratch);
+  CHECK(half.data == reused.data);  // a reused buffer stays put
+  CHECK_THROWS_AS(rectifier.RectifyHalf(cv::Mat(241, 320, CV_8UC1, cv::Scalar(0)), &half, &scratch),
+                  std::invalid_argument);
+  CHECK_THROWS_AS(rectifier.RectifyHalf(source, nullptr, &scratch), std::invalid_argument);
 }

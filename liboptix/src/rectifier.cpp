@@ -3,7 +3,9 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 
 namespace optix {
@@ -64,6 +66,67 @@ Rectifier::Rectifier(const FloorCamera& camera, const RectifierOptions& options)
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   }
   if (fixed_point_) cv::convertMaps(map_x_, map_y_, map_fixed_1_, map_fixed_2_, CV_16SC2);
+  // Half resolution: the maps at the even rectified pixels (the same source positions, so the same valid region).
+  const cv::Size half((width + 1) / 2, (height + 1) / 2);
+  cv::Mat half_x(half, CV_32FC1), half_y(half, CV_32FC1);
+  for (int i = 0; i < half.height; ++i) {
+    for (int j = 0; j < half.width; ++j) {
+      half_x.at<float>(i, j) = map_x_.at<float>(2 * i, 2 * j);
+      half_y.at<float>(i, j) = map_y_.at<float>(2 * i, 2 * j);
+    }
+  }
+  cv::convertMaps(half_x, half_y, map_half_1_, map_half_2_, CV_16SC2);
+}
+
+namespace {
+
+// Binomial [1 4 6 4 1] / 16 smoothing per axis of a CV_8UC1 image, border replicated, rounded (the interior loops
+// carry no clamps, so the compiler vectorizes them). tmp: CV_16UC1 scratch of the image size.
+void Binomial5(const cv::Mat& src, cv::Mat* dst, cv::Mat* tmp) {
+  dst->create(src.size(), CV_8UC1);
+  tmp->create(src.size(), CV_16UC1);
+  const int w = src.cols, h = src.rows;
+  const int lo = std::min(2, w), hi = std::max(lo, w - 2);
+  for (int v = 0; v < h; ++v) {
+    const unsigned char* s = src.ptr<unsigned char>(v);
+    std::uint16_t* t = tmp->ptr<std::uint16_t>(v);
+    auto at = [&](int u) { return static_cast<int>(s[std::clamp(u, 0, w - 1)]); };
+    auto edge = [&](int u) {
+      t[u] = static_cast<std::uint16_t>(at(u - 2) + 4 * at(u - 1) + 6 * at(u) + 4 * at(u + 1) + at(u + 2));
+    };
+    for (int u = 0; u < lo; ++u) edge(u);
+    for (int u = lo; u < hi; ++u)
+      t[u] = static_cast<std::uint16_t>(s[u - 2] + s[u + 2] + 4 * (s[u - 1] + s[u + 1]) + 6 * s[u]);
+    for (int u = hi; u < w; ++u) edge(u);
+  }
+  for (int v = 0; v < h; ++v) {
+    const std::uint16_t* r0 = tmp->ptr<std::uint16_t>(std::max(v - 2, 0));
+    const std::uint16_t* r1 = tmp->ptr<std::uint16_t>(std::max(v - 1, 0));
+    const std::uint16_t* r2 = tmp->ptr<std::uint16_t>(v);
+    const std::uint16_t* r3 = tmp->ptr<std::uint16_t>(std::min(v + 1, h - 1));
+    const std::uint16_t* r4 = tmp->ptr<std::uint16_t>(std::min(v + 2, h - 1));
+    unsigned char* out = dst->ptr<unsigned char>(v);
+    for (int u = 0; u < w; ++u)
+      out[u] = static_cast<unsigned char>((r0[u] + 4 * (r1[u] + r3[u]) + 6 * r2[u] + r4[u] + 128) >> 8);
+  }
+}
+
+}  // namespace
+
+void Rectifier::RectifyHalf(const cv::Mat& source, cv::Mat* half, cv::Mat* scratch) const {
+  const CameraCalibration& calib = camera_.calibration();
+  if (half == nullptr || scratch == nullptr) throw std::invalid_argument("Rectifier::RectifyHalf: output is null");
+  if (source.type() != CV_8UC1) throw std::invalid_argument("Rectifier::RectifyHalf: frame must be 8-bit grey");
+  if (source.cols != calib.image_width || source.rows != calib.image_height)
+    throw std::invalid_argument("Rectifier::RectifyHalf: frame is " + std::to_string(source.cols) + "x" +
+                                std::to_string(source.rows) + ", calibration is " +
+                                std::to_string(calib.image_width) + "x" + std::to_string(calib.image_height));
+  // scratch: the smoothed source (8-bit) on top, the 16-bit row sums below, one allocation.
+  scratch->create(3 * source.rows, source.cols, CV_8UC1);
+  cv::Mat smoothed = scratch->rowRange(0, source.rows);
+  cv::Mat sums(source.rows, source.cols, CV_16UC1, scratch->ptr(source.rows));
+  Binomial5(source, &smoothed, &sums);
+  cv::remap(smoothed, *half, map_half_1_, map_half_2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
 }
 
 void Rectifier::Rectify(const cv::Mat& source, cv::Mat* rectified) const {

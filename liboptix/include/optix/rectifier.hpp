@@ -37,6 +37,16 @@ class Rectifier {
   /// Invalid pixels are set to 0. Throws std::invalid_argument on a wrong size or type.
   void Rectify(const cv::Mat& source, cv::Mat* rectified) const;
 
+  /// Rectifies straight into the half-resolution image, pyramid level 1 of the rectified view (the photometric
+  /// aligner's convention: half pixel (i, j) sits at rectified pixel (2i, 2j); size ((width + 1) / 2,
+  /// (height + 1) / 2)): the source is smoothed by the binomial [1 4 6 4 1] / 16 per axis (border replicated), as
+  /// cv::pyrDown smooths before it decimates, then sampled bilinearly (fixed point) at the rectified even pixels.
+  /// Close to pyrDown(Rectify(source)) (the same smoothing, applied before instead of after the resampling: at the
+  /// image centre one source px is about one rectified px) at about a third of Rectify's cost: a direct frame
+  /// aligned on levels 1..2 never needs the full-resolution image. Invalid pixels are 0. *half and *scratch are
+  /// reallocated only when their size differs. Throws std::invalid_argument on a wrong size or type.
+  void RectifyHalf(const cv::Mat& source, cv::Mat* half, cv::Mat* scratch) const;
+
   /// CV_8UC1, 255 where the rectified pixel sees floor through the valid lens region, 0 elsewhere.
   const cv::Mat& valid_mask() const { return valid_mask_; }
   double mm_per_px() const { return mm_per_px_; }
@@ -60,6 +70,7 @@ class Rectifier {
   Eigen::Vector2d center_px_;
   cv::Mat map_x_, map_y_;        // float maps
   cv::Mat map_fixed_1_, map_fixed_2_;  // fixed-point maps when enabled
+  cv::Mat map_half_1_, map_half_2_;    // RectifyHalf: fixed-point maps of the even rectified pixels
   cv::Mat valid_mask_;
   bool fixed_point_ = true;
 };
