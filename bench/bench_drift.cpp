@@ -342,6 +342,15 @@ int main(int argc, char** argv) {
     int lost = 0;
   };
   std::vector<std::pair<std::string, Worst>> worst;  // key: condition/mode
+  // Summary per pattern x texture x condition (optix and thesis rows, averaged over the seeds).
+  struct Summary {
+    std::string pattern, texture, condition;
+    int runs = 0;
+    double trans[2] = {0.0, 0.0}, envelope[2] = {0.0, 0.0}, revisit[2] = {-1.0, -1.0}, wave = 0.0;
+    int lost[2] = {0, 0};
+    bool has_wave = false;
+  };
+  std::vector<Summary> summaries;
   auto worst_of = [&](const std::string& key) -> Worst& {
     for (auto& w : worst)
       if (w.first == key) return w.second;
@@ -498,6 +507,25 @@ int main(int argc, char** argv) {
             w.envelope = std::max(w.envelope, e.translation_envelope_pct);
             if (has_rotation) w.rot = std::max(w.rot, e.rotation_drift_pct);
             w.lost += results[m].lost;
+            if (m < 2) {
+              if (m == 0) {
+                if (summaries.empty() || summaries.back().pattern != pattern ||
+                    summaries.back().texture != texture_name || summaries.back().condition != condition_label)
+                  summaries.push_back(Summary{pattern, texture_name, condition_label});
+                ++summaries.back().runs;
+              }
+              Summary& sum = summaries.back();
+              sum.trans[m] += e.translation_drift_pct;
+              sum.envelope[m] += e.translation_envelope_pct;
+              if (e.repositioning_error_mm.n > 0) sum.revisit[m] = std::max(sum.revisit[m], e.repositioning_error_mm.max);
+              sum.lost[m] += results[m].lost;
+              if (m == 0 && dist_options.floor.wave_amplitude_mm > 0.0) {
+                sum.has_wave = true;
+                sum.wave += FloorWaveBound(cam_path_mm, height_mm, optix_keyframes, calibration.floor_distance_mm,
+                                           args.floor_window_mm, e.path_length_mm)
+                                .estimator_pct;
+              }
+            }
           }
           std::fflush(stdout);
         }
@@ -510,6 +538,26 @@ int main(int argc, char** argv) {
   for (const auto& w : worst)
     std::printf("| %s | %.4f | %.4f | %.3f | %d |\n", w.first.c_str(), w.second.trans, w.second.envelope, w.second.rot,
                 w.second.lost);
+  // Last table (README quotes it): optix against thesis per pattern, both drift measures, means over the seeds.
+  std::printf(
+      "\n| pattern | texture | condition | seeds | optix drift %% | thesis drift %% | thesis / optix | optix envelope %% | "
+      "thesis envelope %% | thesis / optix (envelope) | revisit mm optix / thesis | wave bound %% | lost optix / thesis |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (Summary& sum : summaries) {
+    const double n = std::max(1, sum.runs);
+    for (int m = 0; m < 2; ++m) {
+      sum.trans[m] /= n;
+      sum.envelope[m] /= n;
+    }
+    char revisit[48] = "-", wave[32] = "-";
+    if (sum.revisit[0] >= 0.0 && sum.revisit[1] >= 0.0)
+      std::snprintf(revisit, sizeof(revisit), "%.3f / %.3f", sum.revisit[0], sum.revisit[1]);
+    if (sum.has_wave) std::snprintf(wave, sizeof(wave), "%.4f", sum.wave / n);
+    std::printf("| %s | %s | %s | %d | %.4f | %.4f | %.1fx | %.4f | %.4f | %.1fx | %s | %s | %d / %d |\n",
+                sum.pattern.c_str(), sum.texture.c_str(), sum.condition.c_str(), sum.runs, sum.trans[0], sum.trans[1],
+                sum.trans[1] / std::max(sum.trans[0], 1e-9), sum.envelope[0], sum.envelope[1],
+                sum.envelope[1] / std::max(sum.envelope[0], 1e-9), revisit, wave, sum.lost[0], sum.lost[1]);
+  }
   std::printf("\nRun time: %.0f s\n",
               std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count());
   return 0;
