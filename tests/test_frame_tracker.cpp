@@ -277,6 +277,30 @@ TEST_CASE("Feature extractor spreads features over the grid inside the mask", "[
   CHECK(self > 0.9 * features.size());
 }
 
+TEST_CASE("Feature extractor: PrepareMask changes no result, a new mask after it is honoured", "[features]") {
+  const CameraCalibration calib = TestCamera();
+  const auto texture = Texture(sim::TextureKind::kTerrazzo, 5);
+  const cv::Mat frame = sim::RenderFrame(*texture, calib, SE2(), SE2(), CleanRender(), 2);
+  cv::Mat left(frame.size(), CV_8UC1, cv::Scalar(255)), right = left.clone();
+  left(cv::Rect(frame.cols / 2, 0, frame.cols - frame.cols / 2, frame.rows)).setTo(0);
+  right(cv::Rect(0, 0, frame.cols / 2, frame.rows)).setTo(0);
+  const FeatureExtractor fresh{FeatureExtractorOptions{}};
+  FrameFeatures expected_left, expected_right, got;
+  fresh.Extract(frame, left, &expected_left);
+  fresh.Extract(frame, right, &expected_right);
+  REQUIRE(expected_left.size() > 50);
+  const FeatureExtractor prepared{FeatureExtractorOptions{}};
+  prepared.PrepareMask(frame.size(), left);
+  prepared.Extract(frame, left, &got);
+  REQUIRE(got.size() == expected_left.size());
+  for (std::size_t i = 0; i < got.size(); ++i) CHECK(got.keypoints_px[i].pt == expected_left.keypoints_px[i].pt);
+  CHECK(cv::norm(got.descriptors, expected_left.descriptors, cv::NORM_HAMMING) == 0.0);
+  prepared.Extract(frame, right, &got);  // another mask than the prepared one
+  REQUIRE(got.size() == expected_right.size());
+  for (const cv::KeyPoint& kp : got.keypoints_px) CHECK(kp.pt.x >= frame.cols / 2 + 15);
+  CHECK_THROWS_AS(prepared.PrepareMask(cv::Size(10, 10), left), std::invalid_argument);
+}
+
 TEST_CASE("Invalid options and inputs are rejected with a reason", "[frame_tracker][options]") {
   FrameTrackerOptions options;
   std::string error;

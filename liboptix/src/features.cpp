@@ -81,6 +81,43 @@ bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
 
 }  // namespace
 
+void FeatureExtractor::PrepareMask(cv::Size image_size, const cv::Mat& mask) const {
+  if (image_size.width <= 0 || image_size.height <= 0)
+    throw std::invalid_argument("FeatureExtractor::PrepareMask: image size must be positive");
+  if (!mask.empty() && (mask.type() != CV_8UC1 || mask.size() != image_size))
+    throw std::invalid_argument("FeatureExtractor::PrepareMask: mask must be CV_8UC1 of the image size");
+  (void)Usable(image_size, mask);
+}
+
+cv::Mat FeatureExtractor::Usable(cv::Size size, const cv::Mat& mask) const {
+  const int radius = options_.patch_size_px / 2 + 1;
+  // Keypoints whose descriptor patch (rotated, so a disc of the patch's half diagonal) stays in valid pixels.
+  const int guard = static_cast<int>(std::ceil(radius * std::sqrt(2.0))) + 1;
+  UsableCache& cache = *usable_cache_;
+  std::lock_guard<std::mutex> lock(cache.mutex);
+  const bool same_mask = cache.size == size && cache.mask.size() == mask.size() &&
+                         (mask.empty() || SameBytes(cache.mask, mask));
+  if (!same_mask || cache.usable.empty()) {
+    cv::Mat fresh(size, CV_8UC1, cv::Scalar(0));
+    if (size.width > 2 * guard && size.height > 2 * guard) {
+      cv::Mat inner = fresh(cv::Rect(guard, guard, size.width - 2 * guard, size.height - 2 * guard));
+      if (mask.empty()) {
+        inner.setTo(255);
+      } else {
+        cv::Mat eroded;
+        cv::erode(mask, eroded,
+                  cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * guard + 1, 2 * guard + 1)),
+                  cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+        eroded(cv::Rect(guard, guard, size.width - 2 * guard, size.height - 2 * guard)).copyTo(inner);
+      }
+    }
+    cache.mask = mask.clone();
+    cache.size = size;
+    cache.usable = fresh;
+  }
+  return cache.usable;  // a new mask replaces (not overwrites) it
+}
+
 void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameFeatures* features) const {
   if (features == nullptr) throw std::invalid_argument("FeatureExtractor::Extract: features is null");
   if (image.empty() || image.type() != CV_8UC1)
@@ -89,35 +126,7 @@ void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameF
     throw std::invalid_argument("FeatureExtractor::Extract: mask must be CV_8UC1 of the image size");
   features->clear();
 
-  const int radius = options_.patch_size_px / 2 + 1;
-  // Keypoints whose descriptor patch (rotated, so a disc of the patch's half diagonal) stays in valid pixels.
-  const int guard = static_cast<int>(std::ceil(radius * std::sqrt(2.0))) + 1;
-  cv::Mat usable;
-  {
-    UsableCache& cache = *usable_cache_;
-    std::lock_guard<std::mutex> lock(cache.mutex);
-    const bool same_mask = cache.size == image.size() && cache.mask.size() == mask.size() &&
-                           (mask.empty() || SameBytes(cache.mask, mask));
-    if (!same_mask || cache.usable.empty()) {
-      cv::Mat fresh(image.size(), CV_8UC1, cv::Scalar(0));
-      if (image.cols > 2 * guard && image.rows > 2 * guard) {
-        cv::Mat inner = fresh(cv::Rect(guard, guard, image.cols - 2 * guard, image.rows - 2 * guard));
-        if (mask.empty()) {
-          inner.setTo(255);
-        } else {
-          cv::Mat eroded;
-          cv::erode(mask, eroded,
-                    cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * guard + 1, 2 * guard + 1)),
-                    cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-          eroded(cv::Rect(guard, guard, image.cols - 2 * guard, image.rows - 2 * guard)).copyTo(inner);
-        }
-      }
-      cache.mask = mask.clone();
-      cache.size = image.size();
-      cache.usable = fresh;
-    }
-    usable = cache.usable;  // shared, read-only below; a new mask replaces (not overwrites) it
-  }
+  const cv::Mat usable = Usable(image.size(), mask);  // shared, read-only below
 
   const int cells = options_.grid_cols * options_.grid_rows;
   const int per_cell = std::max(1, options_.max_features / cells);

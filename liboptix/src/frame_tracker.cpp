@@ -249,6 +249,10 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
     // Smoothing (3 sigma) plus the bilinear neighbour must stay inside valid pixels.
     cv::erode(s.rectifier->valid_mask(), s.photometric_mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(9, 9)),
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    // What the first frame would compute first for these masks (the feature extractor's patch erosion, the
+    // aligner's level masks and normalization denominator; about 60 ms of CPU at 1288x964), computed here instead.
+    s.extractor.PrepareMask(s.rectifier->valid_mask().size(), s.rectifier->valid_mask());
+    if (options.photometric_refinement) s.aligner.PrepareMask(s.photometric_mask);
   } else {
     cv::Mat K(3, 3, CV_64F), dist;
     for (int r = 0; r < 3; ++r)

@@ -74,12 +74,18 @@ class FeatureExtractor {
   /// Extract on a rectified floor image with the rectifier's valid mask, then AssignFloorPoints.
   void ExtractFloor(const Rectifier& rectifier, const cv::Mat& rectified, FrameFeatures* features) const;
 
+  /// Computes now what the first Extract with this mask (images of image_size) would compute first: the mask
+  /// eroded by the descriptor patch, the costliest step of that call. Optional (a tracker calls it at
+  /// construction, so its first frame does not pay it). mask: empty or CV_8UC1 of image_size. Thread-safe.
+  void PrepareMask(cv::Size image_size, const cv::Mat& mask) const;
+
  private:
   FeatureExtractorOptions options_;
   // The usable-keypoint mask (mask eroded by the descriptor patch: a large elliptic erosion, the costliest step)
   // of the last mask seen, reused while the same mask comes again (content compared). Guarded: Extract stays
   // thread-safe.
   struct UsableCache;
+  cv::Mat Usable(cv::Size size, const cv::Mat& mask) const;  // the cached usable mask for this mask
   std::shared_ptr<UsableCache> usable_cache_;
 };
 

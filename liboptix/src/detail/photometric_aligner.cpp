@@ -21,6 +21,20 @@ namespace {
 // illumination of a ring light falls off smoothly over the image (vignetting) and is fixed to the camera, not the
 // floor; after the division each pixel depends on the floor's reflectance pattern only, so the photometric error
 // of a correct alignment is zero again. Lighting flicker (a global gain) cancels as well.
+// The normalization's denominator (the valid mask's two box passes), once per mask and radius.
+void PrepareDenominator(const cv::Mat& valid_mask, int radius_px, NormalizeWorkspace* w) {
+  if (w->den_source == valid_mask.data && w->den_size == valid_mask.size() && w->den_radius == radius_px) return;
+  const cv::Size box(2 * radius_px + 1, 2 * radius_px + 1);
+  valid_mask.convertTo(w->mask_f, CV_32F, 1.0 / 255.0);
+  w->mask_f.copyTo(w->den);
+  for (int pass = 0; pass < 2; ++pass)
+    cv::boxFilter(w->den, w->den, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+  w->den_source = valid_mask.data;
+  w->den_size = valid_mask.size();
+  w->den_radius = radius_px;
+  w->levels.reserve(static_cast<std::size_t>(valid_mask.total() / 64 + 1));
+}
+
 void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px, NormalizeWorkspace* w,
                cv::Mat* out) {
   image.convertTo(w->as_float, CV_32F);
@@ -34,16 +48,7 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
     return;
   }
   const cv::Size box(2 * radius_px + 1, 2 * radius_px + 1);
-  if (w->den_source != valid_mask.data || w->den_size != valid_mask.size() || w->den_radius != radius_px) {
-    valid_mask.convertTo(w->mask_f, CV_32F, 1.0 / 255.0);
-    w->mask_f.copyTo(w->den);
-    for (int pass = 0; pass < 2; ++pass)
-      cv::boxFilter(w->den, w->den, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
-    w->den_source = valid_mask.data;
-    w->den_size = valid_mask.size();
-    w->den_radius = radius_px;
-    w->levels.reserve(static_cast<std::size_t>(valid_mask.total() / 64 + 1));
-  }
+  PrepareDenominator(valid_mask, radius_px, w);
   cv::multiply(smooth, w->mask_f, w->num);
   for (int pass = 0; pass < 2; ++pass)  // two box passes: a smooth (triangular) window
     cv::boxFilter(w->num, w->num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
@@ -446,6 +451,11 @@ void PhotometricAligner::BuildTemplate() {
   for (int l = 1; l <= levels_used_; ++l) BuildTemplateLevel(l);
   for (int l = levels_used_ + 1; l < kLevels; ++l) levels_[l].x.clear();
   key_.level[0] = cv::Mat();  // the caller's buffer is not needed any more
+}
+
+void PhotometricAligner::PrepareMask(const cv::Mat& valid_mask) {
+  PrepareGeometry(valid_mask);
+  if (options_.normalization_radius_px > 0) PrepareDenominator(valid_mask, options_.normalization_radius_px, &normalize_);
 }
 
 void PhotometricAligner::PrepareFrame(const cv::Mat& cur_rectified, const cv::Mat& valid_mask) {

@@ -73,6 +73,10 @@ class PhotometricAligner {
  public:
   explicit PhotometricAligner(const PhotometricAlignerOptions& options) : options_(options) {}
 
+  /// Computes now what the first SetTemplate / PrepareFrame / level-0 Align with this valid mask would compute
+  /// first (the per-level masks, the normalization's denominator). Optional; the mask must stay alive and unchanged
+  /// (as for those calls).
+  void PrepareMask(const cv::Mat& valid_mask);
   /// Precomputes the template (all levels) from the keyframe's rectified image and its valid mask.
   void SetTemplate(const cv::Mat& key_rectified, const cv::Mat& valid_mask, const Eigen::Vector2d& center_px,
                    double focal_px);
