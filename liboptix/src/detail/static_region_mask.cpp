@@ -3,14 +3,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 
 namespace optix::detail {
 
 namespace {
 
-// dst = 3-tap box sum of src along rows then columns (separable 3 x 3 sum), float; tmp: scratch of the same size.
-// Out-of-image neighbours count as 0.
+// dst = 3 x 3 box sum of src (separable; out-of-image neighbours count as 0), float; tmp: scratch. Written with
+// branch-free inner loops (vectorized).
 void BoxSum3(const cv::Mat& src, cv::Mat* tmp, cv::Mat* dst) {
   const int w = src.cols, h = src.rows;
   tmp->create(src.size(), CV_32F);
@@ -18,14 +19,22 @@ void BoxSum3(const cv::Mat& src, cv::Mat* tmp, cv::Mat* dst) {
   for (int v = 0; v < h; ++v) {
     const float* in = src.ptr<float>(v);
     float* out = tmp->ptr<float>(v);
-    for (int u = 0; u < w; ++u) out[u] = in[u] + (u > 0 ? in[u - 1] : 0.0f) + (u + 1 < w ? in[u + 1] : 0.0f);
+    out[0] = in[0] + (w > 1 ? in[1] : 0.0f);
+    for (int u = 1; u + 1 < w; ++u) out[u] = in[u - 1] + in[u] + in[u + 1];
+    if (w > 1) out[w - 1] = in[w - 2] + in[w - 1];
   }
   for (int v = 0; v < h; ++v) {
     const float* mid = tmp->ptr<float>(v);
-    const float* up = v > 0 ? tmp->ptr<float>(v - 1) : nullptr;
-    const float* down = v + 1 < h ? tmp->ptr<float>(v + 1) : nullptr;
     float* out = dst->ptr<float>(v);
-    for (int u = 0; u < w; ++u) out[u] = mid[u] + (up ? up[u] : 0.0f) + (down ? down[u] : 0.0f);
+    std::memcpy(out, mid, static_cast<std::size_t>(w) * sizeof(float));
+    if (v > 0) {
+      const float* up = tmp->ptr<float>(v - 1);
+      for (int u = 0; u < w; ++u) out[u] += up[u];
+    }
+    if (v + 1 < h) {
+      const float* down = tmp->ptr<float>(v + 1);
+      for (int u = 0; u < w; ++u) out[u] += down[u];
+    }
   }
 }
 
@@ -37,16 +46,17 @@ void Dilate(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
   for (int v = 0; v < h; ++v) {
     const unsigned char* in = src.ptr<unsigned char>(v);
     unsigned char* out = tmp->ptr<unsigned char>(v);
-    for (int u = 0; u < w; ++u) {
-      unsigned char m = 0;
-      for (int k = std::max(0, u - r); k <= std::min(w - 1, u + r); ++k) m = std::max(m, in[k]);
-      out[u] = m;
+    std::memcpy(out, in, static_cast<std::size_t>(w));
+    for (int k = 1; k <= r && k < w; ++k) {
+      for (int u = 0; u + k < w; ++u) out[u] = std::max(out[u], in[u + k]);
+      for (int u = k; u < w; ++u) out[u] = std::max(out[u], in[u - k]);
     }
   }
   for (int v = 0; v < h; ++v) {
     unsigned char* out = dst->ptr<unsigned char>(v);
     std::memcpy(out, tmp->ptr<unsigned char>(v), static_cast<std::size_t>(w));
     for (int k = std::max(0, v - r); k <= std::min(h - 1, v + r); ++k) {
+      if (k == v) continue;
       const unsigned char* in = tmp->ptr<unsigned char>(k);
       for (int u = 0; u < w; ++u) out[u] = std::max(out[u], in[u]);
     }
@@ -65,41 +75,51 @@ void StaticRegionMask::Reset() {
 bool StaticRegionMask::Offer(const cv::Mat& level_image, const cv::Mat& valid) {
   CV_Assert(level_image.type() == CV_8UC1 && valid.type() == CV_8UC1 && valid.size() == level_image.size());
   const int w = level_image.cols, h = level_image.rows;
-  if (gx_.size() != level_image.size()) {
-    for (cv::Mat* m : {&cur_gx_, &cur_gy_, &last_gx_, &last_gy_, &gx_, &gy_, &energy_})
+  if (gx_.size() != level_image.size() || valid_source_ != valid.data) {
+    // Zero-initialized: the one-pixel image border is never written (no central difference there).
+    for (cv::Mat* m : {&cur_gx_, &cur_gy_, &last_gx_, &last_gy_, &gx_, &gy_, &energy_, &fixed2_})
       *m = cv::Mat::zeros(level_image.size(), CV_32F);
     mask_ = cv::Mat::zeros(level_image.size(), CV_8UC1);
+    // Central differences only where the pixel and its 4 neighbours are valid (1, else 0).
+    gradient_weight_ = cv::Mat::zeros(level_image.size(), CV_32F);
+    for (int v = 1; v + 1 < h; ++v)
+      for (int u = 1; u + 1 < w; ++u)
+        gradient_weight_.at<float>(v, u) = valid.at<unsigned char>(v, u) && valid.at<unsigned char>(v, u - 1) &&
+                                                   valid.at<unsigned char>(v, u + 1) &&
+                                                   valid.at<unsigned char>(v - 1, u) && valid.at<unsigned char>(v + 1, u)
+                                               ? 1.0f
+                                               : 0.0f;
+    valid_source_ = valid.data;
     samples_ = 0;
   }
-  // Gradient (central differences inside the valid view; a pixel at its edge has none) and how much of the
-  // textured view changed since the last sample.
-  const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
-  int textured = 0, changed = 0;
-  for (int v = 0; v < h; ++v) {
-    float* cx = cur_gx_.ptr<float>(v);
-    float* cy = cur_gy_.ptr<float>(v);
-    const float* lx = last_gx_.ptr<float>(v);
-    const float* ly = last_gy_.ptr<float>(v);
-    const unsigned char* m = valid.ptr<unsigned char>(v);
+  // Gradient and how much of the textured view changed since the last sample.
+  const float textured_g2 = static_cast<float>(2.0 * options_.min_gradient * options_.min_gradient);
+  std::int64_t textured = 0, changed = 0;
+  for (int v = 1; v + 1 < h; ++v) {
+    float* __restrict cx = cur_gx_.ptr<float>(v);
+    float* __restrict cy = cur_gy_.ptr<float>(v);
+    const float* __restrict weight = gradient_weight_.ptr<float>(v);
     const unsigned char* row = level_image.ptr<unsigned char>(v);
-    const unsigned char* up = level_image.ptr<unsigned char>(std::max(v - 1, 0));
-    const unsigned char* down = level_image.ptr<unsigned char>(std::min(v + 1, h - 1));
-    for (int u = 0; u < w; ++u) {
-      float gx = 0.0f, gy = 0.0f;
-      if (m[u] && u > 0 && u + 1 < w && v > 0 && v + 1 < h && m[u - 1] && m[u + 1]) {
-        gx = 0.5f * (static_cast<float>(row[u + 1]) - static_cast<float>(row[u - 1]));
-        gy = 0.5f * (static_cast<float>(down[u]) - static_cast<float>(up[u]));
-      }
-      cx[u] = gx;
-      cy[u] = gy;
-      const float both = gx * gx + gy * gy + lx[u] * lx[u] + ly[u] * ly[u];
-      if (both < 2.0f * min_g2) continue;
-      ++textured;
-      const float dx = gx - lx[u], dy = gy - ly[u];
-      changed += dx * dx + dy * dy >= 0.5f * both;
+    const unsigned char* up = level_image.ptr<unsigned char>(v - 1);
+    const unsigned char* down = level_image.ptr<unsigned char>(v + 1);
+    for (int u = 1; u + 1 < w; ++u) {
+      cx[u] = 0.5f * weight[u] * (static_cast<float>(row[u + 1]) - static_cast<float>(row[u - 1]));
+      cy[u] = 0.5f * weight[u] * (static_cast<float>(down[u]) - static_cast<float>(up[u]));
     }
+    const float* __restrict lx = last_gx_.ptr<float>(v);
+    const float* __restrict ly = last_gy_.ptr<float>(v);
+    int row_textured = 0, row_changed = 0;
+    for (int u = 1; u + 1 < w; ++u) {
+      const float both = cx[u] * cx[u] + cy[u] * cy[u] + lx[u] * lx[u] + ly[u] * ly[u];
+      const float dx = cx[u] - lx[u], dy = cy[u] - ly[u];
+      const int is_textured = both >= textured_g2;
+      row_textured += is_textured;
+      row_changed += is_textured & (dx * dx + dy * dy >= 0.5f * both);
+    }
+    textured += row_textured;
+    changed += row_changed;
   }
-  changed_share_ = textured > 0 ? static_cast<double>(changed) / textured : 0.0;
+  changed_share_ = textured > 0 ? static_cast<double>(changed) / static_cast<double>(textured) : 0.0;
   if (samples_ > 0 && changed_share_ < options_.min_changed_share) return false;
   std::swap(cur_gx_, last_gx_);
   std::swap(cur_gy_, last_gy_);
@@ -115,26 +135,23 @@ void StaticRegionMask::Update(const cv::Mat& valid) {
     float* pgx = gx_.ptr<float>(v);
     float* pgy = gy_.ptr<float>(v);
     float* pe = energy_.ptr<float>(v);
+    float* pf = fixed2_.ptr<float>(v);
     const float* sx = last_gx_.ptr<float>(v);
     const float* sy = last_gy_.ptr<float>(v);
     for (int u = 0; u < w; ++u) {
-      pgx[u] += alpha * (sx[u] - pgx[u]);
-      pgy[u] += alpha * (sy[u] - pgy[u]);
+      const float gx = pgx[u] + alpha * (sx[u] - pgx[u]);
+      const float gy = pgy[u] + alpha * (sy[u] - pgy[u]);
+      pgx[u] = gx;
+      pgy[u] = gy;
       pe[u] += alpha * (sx[u] * sx[u] + sy[u] * sy[u] - pe[u]);
+      pf[u] = gx * gx + gy * gy;
     }
   }
   ++samples_;
   if (!active()) return;
 
-  // |G|^2 and E pooled over 3 x 3 pixels (sums of 9): fixed texture, however fine, keeps |G|^2 = E at every pixel,
-  // the floor's per-pixel 1 / N fluctuates less over 9.
-  fixed2_.create(valid.size(), CV_32F);
-  for (int v = 0; v < h; ++v) {
-    const float* pgx = gx_.ptr<float>(v);
-    const float* pgy = gy_.ptr<float>(v);
-    float* out = fixed2_.ptr<float>(v);
-    for (int u = 0; u < w; ++u) out[u] = pgx[u] * pgx[u] + pgy[u] * pgy[u];
-  }
+  // |G|^2 and E summed over 3 x 3 pixels: fixed texture, however fine, keeps |G|^2 = E at every pixel, the floor's
+  // per-pixel ~1 / N fluctuates less over 9.
   BoxSum3(fixed2_, &pool_tmp_, &pool_fixed2_);
   BoxSum3(energy_, &pool_tmp_, &pool_e_);
   flagged_.create(valid.size(), CV_8UC1);
@@ -145,7 +162,8 @@ void StaticRegionMask::Update(const cv::Mat& valid) {
     const float* pe = pool_e_.ptr<float>(v);
     const unsigned char* m = valid.ptr<unsigned char>(v);
     unsigned char* out = flagged_.ptr<unsigned char>(v);
-    for (int u = 0; u < w; ++u) out[u] = (m[u] && pg[u] >= min_g2 && pg[u] >= ratio * pe[u]) ? 255 : 0;
+    for (int u = 0; u < w; ++u)
+      out[u] = static_cast<unsigned char>(((m[u] != 0) & (pg[u] >= min_g2) & (pg[u] >= ratio * pe[u])) * 255);
   }
   if (options_.dilate_px > 0) {
     Dilate(flagged_, options_.dilate_px, &dilate_tmp_, &mask_);
@@ -157,9 +175,9 @@ void StaticRegionMask::Update(const cv::Mat& valid) {
     const unsigned char* m = valid.ptr<unsigned char>(v);
     const unsigned char* f = mask_.ptr<unsigned char>(v);
     for (int u = 0; u < w; ++u) {
-      if (!m[u]) continue;
-      ++total;
-      flagged += f[u] != 0;
+      const int in_view = m[u] != 0;
+      total += in_view;
+      flagged += in_view & (f[u] != 0);
     }
   }
   flagged_fraction_ = total > 0 ? static_cast<double>(flagged) / total : 0.0;

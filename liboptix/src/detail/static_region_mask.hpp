@@ -84,6 +84,8 @@ class StaticRegionMask {
   int samples_ = 0;
   double flagged_fraction_ = 0.0, changed_share_ = 0.0;
   cv::Mat cur_gx_, cur_gy_, last_gx_, last_gy_;      // the offered frame's and the last sample's gradients
+  cv::Mat gradient_weight_;                          // 1 where a central difference is inside the view
+  const unsigned char* valid_source_ = nullptr;
   cv::Mat gx_, gy_, energy_;                         // per-pixel temporal means (float)
   cv::Mat fixed2_, pool_fixed2_, pool_e_, pool_tmp_;  // |G|^2, and |G|^2 and E summed over 3 x 3
   cv::Mat flagged_, dilate_tmp_, mask_;
