@@ -2,10 +2,12 @@
 //
 // For each image size it renders a simulator sequence into memory first (optix_sim: a thesis motion pattern at a
 // C-arm's speed, realistic disturbances, motion blur), then times, on exactly those frames and for both modes:
-//   - single thread: per frame Rectify (remap) into a reused buffer, TrackRectified, PoseAccumulator and the
+//   - single thread: per frame Track (optix: rectified straight into half resolution, full resolution only for
+//     feature-path frames) or Rectify (remap) into a reused buffer + TrackRectified (thesis), PoseAccumulator and the
 //     LoopCloser's per-frame Process on the tracker's output; per-stage milliseconds from TrackResult::timing;
 //   - pipelined on two threads: a rectify thread hands frames to a track thread (tracker + loop closer) through a
-//     ring of three buffers (offline: no frame is dropped, the rectify thread waits for a free buffer).
+//     ring of three buffers (offline: no frame is dropped, the rectify thread waits for a free buffer); optix:
+//     FrameTracker::RectifyHalf on the rectify thread, TrackHalf on the track thread.
 // Frame-to-pose latency is remap + track (single thread: the processing time of the frame; pipelined: from the
 // start of its remap to its pose, queueing included). frames/s counts remap + track, not the loop closer, whose
 // time is listed separately. "CPU" columns use the thread CPU clock, which a loaded machine does not inflate.
@@ -260,8 +262,10 @@ struct Consumer {
         }()),
         closer(calibration, LoopCloserOptions{}) {}
 
-  void Track(const cv::Mat& rectified, TimestampNs t_ns, RunStats* stats) {
-    const TrackResult r = tracker.TrackRectified(rectified, t_ns);
+  // raw: the frame the image came from (optix mode: image is its half-resolution rectification, TrackHalf); null:
+  // image is the full-resolution rectification (TrackRectified).
+  void Track(const cv::Mat& image, const cv::Mat* raw, TimestampNs t_ns, RunStats* stats) {
+    const TrackResult r = raw ? tracker.TrackHalf(*raw, image, t_ns) : tracker.TrackRectified(image, t_ns);
     stats->detect += r.timing.detect_ms;
     stats->match += r.timing.match_ms;
     stats->fit += r.timing.fit_ms;
@@ -291,19 +295,28 @@ RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
   for (std::size_t k = 0; k < seq.frames.size(); ++k) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = ThreadCpuSeconds();
-    consumer.tracker.Rectify(seq.frames[k], &rectified);
-    const auto t1 = std::chrono::steady_clock::now();
-    // The loop closer runs after the timed span (listed separately).
-    const TrackResult r = consumer.tracker.TrackRectified(rectified, seq.t_ns[k]);
+    // The loop closer runs after the timed span (listed separately). Optix mode: FrameTracker::Track, which
+    // rectifies straight into half resolution and at full resolution only for feature-path frames (its
+    // timing.rectify_ms); thesis mode: Rectify into a reused buffer, then TrackRectified.
+    TrackResult r;
+    double remap_ms = 0.0;
+    if (mode == TrackerMode::kOptix) {
+      r = consumer.tracker.Track(seq.frames[k], seq.t_ns[k]);
+      remap_ms = r.timing.rectify_ms;
+    } else {
+      consumer.tracker.Rectify(seq.frames[k], &rectified);
+      remap_ms = 1e3 * Seconds(t0, std::chrono::steady_clock::now());
+      r = consumer.tracker.TrackRectified(rectified, seq.t_ns[k]);
+    }
     const auto t2 = std::chrono::steady_clock::now();
     const double c2 = ThreadCpuSeconds();
-    stats.remap += 1e3 * Seconds(t0, t1);
+    stats.remap += remap_ms;
     stats.detect += r.timing.detect_ms;
     stats.match += r.timing.match_ms;
     stats.fit += r.timing.fit_ms;
     stats.photometric += r.timing.photometric_ms;
     stats.keyframe += r.timing.keyframe_ms;
-    stats.track += 1e3 * Seconds(t1, t2);
+    stats.track += 1e3 * Seconds(t0, t2) - remap_ms;
     stats.latency_ms.push_back(1e3 * Seconds(t0, t2));
     stats.wall_s += Seconds(t0, t2);
     stats.cpu_s += c2 - c0;
@@ -336,6 +349,10 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
   const int n = static_cast<int>(seq.frames.size());
   const auto t_start = std::chrono::steady_clock::now();
   double producer_cpu = 0.0;
+  // Optix mode: the rectify thread rectifies straight into half resolution (FrameTracker::RectifyHalf), the track
+  // thread runs TrackHalf (full resolution only for feature-path frames); thesis: Rectify, TrackRectified.
+  const bool half = mode == TrackerMode::kOptix;
+  cv::Mat scratch;
   std::thread producer([&] {
     const double c0 = ThreadCpuSeconds();
     for (int k = 0; k < n; ++k) {
@@ -344,7 +361,12 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
         changed.wait(lock, [&] { return produced - consumed < static_cast<std::size_t>(kSlots); });
       }
       started[static_cast<std::size_t>(k)] = std::chrono::steady_clock::now();
-      consumer.tracker.Rectify(seq.frames[static_cast<std::size_t>(k)], &slots[static_cast<std::size_t>(k % kSlots)]);
+      cv::Mat* slot = &slots[static_cast<std::size_t>(k % kSlots)];
+      if (half) {
+        consumer.tracker.RectifyHalf(seq.frames[static_cast<std::size_t>(k)], slot, &scratch);
+      } else {
+        consumer.tracker.Rectify(seq.frames[static_cast<std::size_t>(k)], slot);
+      }
       {
         std::lock_guard<std::mutex> lock(mutex);
         ++produced;
@@ -359,7 +381,8 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
       std::unique_lock<std::mutex> lock(mutex);
       changed.wait(lock, [&] { return produced > static_cast<std::size_t>(k); });
     }
-    consumer.Track(slots[static_cast<std::size_t>(k % kSlots)], seq.t_ns[static_cast<std::size_t>(k)], &stats);
+    consumer.Track(slots[static_cast<std::size_t>(k % kSlots)], half ? &seq.frames[static_cast<std::size_t>(k)] : nullptr,
+                   seq.t_ns[static_cast<std::size_t>(k)], &stats);
     stats.latency_ms.push_back(1e3 * Seconds(started[static_cast<std::size_t>(k)], std::chrono::steady_clock::now()));
     {
       std::lock_guard<std::mutex> lock(mutex);

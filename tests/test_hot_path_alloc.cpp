@@ -7,7 +7,8 @@
 // posix_memalign) are seen as well as C++ containers.
 //
 // Scope, exactly:
-//   - TrackRectified on a direct frame (TrackTiming::path == kDirect): 0 allocations.
+//   - TrackRectified on a direct frame (TrackTiming::path == kDirect): 0 allocations. Track (optix mode: rectified
+//     straight into half resolution) on a direct frame: only the remap scratch below.
 //   - Rectify (cv::remap into the reused buffer): OpenCV's remap allocates its block scratch buffers inside every
 //     call (imgwarp.cpp RemapInvoker: _bxy, _bma and, for the float maps the tracker uses, the converted map
 //     blocks); measured with OpenCV 4.6: 6 allocations per frame, the same on every frame. The test checks that
@@ -223,5 +224,56 @@ TEST_CASE("Steady-state direct frames of the optix tracker allocate nothing", "[
   CHECK(track_allocations == 0);
   CHECK(max_rectify_allocations <= 6);
   CHECK(max_rectify_allocations == min_rectify_allocations);
+  cv::setNumThreads(-1);
+}
+
+TEST_CASE("Steady-state direct frames through Track (half-resolution rectification) allocate only in cv::remap",
+          "[hot_path][alloc]") {
+  // FrameTracker::Track in optix mode: Rectifier::RectifyHalf (smoothing + cv::remap into a reused buffer), the
+  // aligner prepared from it, the direct alignment and its warp check on level 1. Everything but OpenCV's remap
+  // scratch (see the file comment: at most 6 per call, constant) is allocation-free.
+  cv::setNumThreads(1);
+  const CameraCalibration calib = TestCamera();
+  FrameTrackerOptions options;
+  options.feature_check_interval = 0;
+  FrameTracker tracker(calib, options);
+  sim::TextureOptions texture_options;
+  texture_options.kind = sim::TextureKind::kTerrazzo;
+  texture_options.seed = 4;
+  const auto texture = sim::MakeFloorTexture(texture_options);
+  sim::RenderOptions render;
+  render.max_time_samples = 1;
+  render.supersampling = 1;
+  const SE2 step(0.4, 1.5, DegToRad(0.1));
+  constexpr int kWarmup = 8, kCounted = 18;
+  std::vector<cv::Mat> frames;
+  SE2 T_world_cam(100.0, -50.0, 0.4);
+  for (int k = 0; k < kWarmup + kCounted; ++k) {
+    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
+    T_world_cam = T_world_cam * step;
+  }
+  auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
+  for (int k = 0; k < kWarmup; ++k)
+    REQUIRE(tracker.Track(frames[static_cast<std::size_t>(k)], t_ns(k)).status != TrackStatus::kLost);
+  long max_allocations = 0, min_allocations = 1 << 30;
+  int direct = 0;
+  for (int k = kWarmup; k < kWarmup + kCounted; ++k) {
+    TrackPath path = TrackPath::kNone;
+    TrackStatus status = TrackStatus::kLost;
+    const long count = CountAllocations([&] {
+      const TrackResult r = tracker.Track(frames[static_cast<std::size_t>(k)], t_ns(k));
+      path = r.timing.path;
+      status = r.status;
+    });
+    max_allocations = std::max(max_allocations, count);
+    min_allocations = std::min(min_allocations, count);
+    INFO("frame " << k << ": " << TrackPathName(path) << " " << TrackStatusName(status) << ", " << count
+                  << " allocations");
+    CHECK(status == TrackStatus::kOk);
+    if (path == TrackPath::kDirect) ++direct;
+  }
+  CHECK(direct == kCounted);
+  CHECK(max_allocations <= 6);
+  CHECK(max_allocations == min_allocations);
   cv::setNumThreads(-1);
 }

@@ -160,6 +160,13 @@ struct FrameTracker::Impl {
 
   // Per-frame path: buffers reused frame to frame (no allocation in the steady state, tests/test_hot_path_alloc).
   cv::Mat track_buffer;                         // Track(): the rectified frame
+  // Track() in optix mode rectifies straight into half resolution (the direct path's pyramid level 1,
+  // Rectifier::RectifyHalf) and the full-resolution image only when the frame goes on to the feature path
+  // (FullResolution). half_raw: the raw frame during such a call, else null.
+  cv::Mat half_buffer, half_scratch, half_mask;  // half_mask: photometric_mask at the even pixels (level 1)
+  const cv::Mat* half_raw = nullptr;
+  const cv::Mat* half_frame = nullptr;          // the half-resolution frame during such a call
+  double full_rectify_ms = 0.0;                 // FullResolution time of the current call
   int frames_since_features = 0;                // direct frames since the last feature frame
   bool frame_prepared = false;                  // the aligner holds the current frame's pyramid (TrackOptix)
   double keyframe_ms = 0.0;                     // MakeKeyframe time of the current call (TrackTiming)
@@ -212,12 +219,30 @@ struct FrameTracker::Impl {
   }
   // Agreement of the keyframe and this frame (smoothed once per frame into check_buffer) through H_cur_key.
   detail::WarpAgreement WarpAgreement(const cv::Mat& rectified, const Eigen::Matrix3d& H_cur_key) {
+    if (half_raw != nullptr && !aligner.frame_has_level0()) {
+      // A direct frame of Track(): the same check on pyramid level 1 of keyframe and frame, in its px (blocks and
+      // sample step halved: the same keyframe sample points; pyrDown's smoothing is SmoothForCheck's binomial).
+      detail::WarpAgreementOptions o;
+      o.block_px = std::max(2, o.block_px / 2);
+      o.sample_step_px = std::max(1, o.sample_step_px / 2);
+      return detail::MeasureWarpAgreement(aligner.template_level(1), *half_frame, half_mask, H_cur_key,
+                                          0.5 * principal_px, 0.5 * focal_px, o);
+    }
     if (!check_prepared) {
       detail::SmoothForCheck(rectified, &check_buffer, &check_tmp);
       check_prepared = true;
     }
     return detail::MeasureWarpAgreement(key_image, check_buffer, photometric_mask, H_cur_key, principal_px, focal_px,
                                         detail::WarpAgreementOptions{});
+  }
+
+  // The full-resolution rectified frame into track_buffer (the aligner's level 0) when a Track() call needs it.
+  void FullResolution() {
+    if (half_raw == nullptr || aligner.frame_has_level0()) return;
+    const Stopwatch watch;
+    rectifier->Rectify(*half_raw, &track_buffer);
+    aligner.SetFrameLevel0(track_buffer);
+    full_rectify_ms = watch.ms();
   }
 
   TrackResult TrackOptix(const cv::Mat& rectified, TimestampNs t_ns);
@@ -249,6 +274,10 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
     // Smoothing (3 sigma) plus the bilinear neighbour must stay inside valid pixels.
     cv::erode(s.rectifier->valid_mask(), s.photometric_mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(9, 9)),
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    s.half_mask.create((s.photometric_mask.rows + 1) / 2, (s.photometric_mask.cols + 1) / 2, CV_8UC1);
+    for (int v = 0; v < s.half_mask.rows; ++v)
+      for (int u = 0; u < s.half_mask.cols; ++u)
+        s.half_mask.at<unsigned char>(v, u) = s.photometric_mask.at<unsigned char>(2 * v, 2 * u);
     // What the first frame would compute first for these masks (the feature extractor's patch erosion, the
     // aligner's level masks and normalization denominator; about 60 ms of CPU at 1288x964), computed here instead.
     s.extractor.PrepareMask(s.rectifier->valid_mask().size(), s.rectifier->valid_mask());
@@ -308,7 +337,56 @@ TrackResult FrameTracker::TrackRectified(const cv::Mat& rectified, TimestampNs t
   return result;
 }
 
+void FrameTracker::RectifyHalf(const cv::Mat& raw_grey, cv::Mat* half, cv::Mat* scratch) const {
+  if (!impl_->rectifier) throw std::logic_error("FrameTracker::RectifyHalf: optix mode only");
+  impl_->rectifier->RectifyHalf(raw_grey, half, scratch);
+}
+
+TrackResult FrameTracker::TrackHalf(const cv::Mat& raw_grey, const cv::Mat& half, TimestampNs t_ns) {
+  Impl& s = *impl_;
+  if (!s.rectifier) throw std::logic_error("FrameTracker::TrackHalf: optix mode only");
+  const Rectifier& r = *s.rectifier;
+  if (raw_grey.type() != CV_8UC1 || raw_grey.cols != s.calibration.image_width ||
+      raw_grey.rows != s.calibration.image_height)
+    throw std::invalid_argument("FrameTracker::TrackHalf: raw frame must be 8-bit grey of the calibrated size");
+  if (half.type() != CV_8UC1 || half.cols != (r.width() + 1) / 2 || half.rows != (r.height() + 1) / 2)
+    throw std::invalid_argument("FrameTracker::TrackHalf: half image must be 8-bit grey of half the rectified size");
+  const Stopwatch total;
+  // Rectified straight into half resolution, the direct path's pyramid level 1 (a direct frame never needs more);
+  // the full-resolution image only when the frame goes on to the feature path (Impl::FullResolution). Every frame
+  // is prepared so, keyframes included: template and frame levels come from the same operator.
+  if (s.options.photometric_refinement) s.aligner.PrepareFrameLevel1(half, s.photometric_mask);
+  const double prepare_ms = total.ms();
+  s.half_raw = s.options.photometric_refinement ? &raw_grey : nullptr;
+  s.half_frame = &half;
+  s.full_rectify_ms = 0.0;
+  struct Release {  // no dangling pointers after the call, whatever it throws
+    Impl* impl;
+    ~Release() { impl->half_raw = impl->half_frame = nullptr; }
+  } release{&s};
+  s.keyframe_ms = 0.0;
+  if (s.half_raw == nullptr) s.rectifier->Rectify(raw_grey, &s.track_buffer);  // no photometry: full resolution
+  TrackResult result = s.TrackOptix(s.track_buffer, t_ns);
+  result.t_ns = t_ns;
+  result.timing.keyframe_ms = s.keyframe_ms;
+  result.timing.rectify_ms = s.full_rectify_ms;
+  result.timing.photometric_ms += prepare_ms;
+  result.timing.total_ms = total.ms();
+  return result;
+}
+
 TrackResult FrameTracker::Track(const cv::Mat& raw_grey, TimestampNs t_ns) {
+  Impl& s = *impl_;
+  if (s.rectifier) {
+    // Optix mode: RectifyHalf + TrackHalf.
+    const Stopwatch rectify;
+    s.rectifier->RectifyHalf(raw_grey, &s.half_buffer, &s.half_scratch);
+    const double half_ms = rectify.ms();
+    TrackResult result = TrackHalf(raw_grey, s.half_buffer, t_ns);
+    result.timing.rectify_ms += half_ms;
+    result.timing.total_ms += half_ms;
+    return result;
+  }
   const Stopwatch rectify;
   Rectify(raw_grey, &impl_->track_buffer);
   const double rectify_ms = rectify.ms();
@@ -563,7 +641,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   //    otherwise (and for every keyframe switch) the frame goes on to the feature path, guided by its result.
   std::optional<SE2> direct_guess;
   std::optional<Eigen::Matrix3d> direct_H_cur_key;
-  frame_prepared = false;
+  frame_prepared = half_raw != nullptr;  // Track(): prepared from the half-resolution frame
   const bool have_prior = options.use_motion_prior && last_step && dt_s > 0.0 && last_step_dt_s > 0.0;
   if (options.direct_tracking && options.photometric_refinement && has_keyframe && have_prior &&
       aligner.has_template()) {
@@ -571,7 +649,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     const SE2 predicted = T_key_prev * ScaleMotion(*last_step, dt_s / last_step_dt_s);
     detail::PlanarMotion init;
     const Eigen::Matrix3d H_init = homography_guess(predicted, &init);
-    aligner.PrepareFrame(rectified, photometric_mask);
+    if (half_raw == nullptr) aligner.PrepareFrame(rectified, photometric_mask);
     frame_prepared = true;
     const detail::PhotometricAligner::Result aligned = aligner.Align(H_init, kDirectCoarsestLevel, 1);
     bool accepted = false;
@@ -626,7 +704,8 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     }
   }
 
-  // Feature path.
+  // Feature path (Track(): on the full-resolution frame from here on).
+  FullResolution();
   frames_since_features = 0;
   result.timing.path = TrackPath::kFeatures;
   {

@@ -250,8 +250,21 @@ class FrameTracker {
   /// Tracks one frame produced by Rectify. Frames must come in time order.
   TrackResult TrackRectified(const cv::Mat& rectified, TimestampNs t_ns);
 
-  /// Rectify + TrackRectified (into an internal buffer, reused frame to frame; fills timing.rectify_ms).
+  /// Rectify + TrackRectified (into an internal buffer, reused frame to frame; fills timing.rectify_ms). Optix
+  /// mode: RectifyHalf + TrackHalf (below).
   TrackResult Track(const cv::Mat& raw_grey, TimestampNs t_ns);
+
+  /// Optix mode (else std::logic_error): the two stages of Track, for a pipeline on two threads. RectifyHalf
+  /// rectifies a raw frame straight into half resolution (Rectifier::RectifyHalf: the direct path's pyramid level
+  /// 1; *half and *scratch reused); it only reads the tracker's maps, so it may run on another thread while this
+  /// tracker tracks an earlier frame. TrackHalf tracks that frame: a direct frame never needs more than the half
+  /// image; a frame that goes on to the feature path is rectified at full resolution from raw_grey then
+  /// (timing.rectify_ms), so raw_grey must be the frame the half image came from and stay unchanged during the
+  /// call. A direct frame costs about a quarter less than through Rectify + TrackRectified, whose pyramid comes
+  /// from the full-resolution image (results agree to the alignment's noise, not bit for bit): use one of the two
+  /// ways for a tracker's whole run. Throws std::invalid_argument on wrong sizes or types.
+  void RectifyHalf(const cv::Mat& raw_grey, cv::Mat* half, cv::Mat* scratch) const;
+  TrackResult TrackHalf(const cv::Mat& raw_grey, const cv::Mat& half, TimestampNs t_ns);
 
   /// Forgets the keyframe, the motion prior and the online floor estimates; the next frame starts afresh.
   void Reset();

@@ -208,7 +208,12 @@ void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
 // to 0, which marks those pixels unusable instead of aligning them.
 void PhotometricAligner::BuildImage(const cv::Mat& rectified, Image* image) {
   image->level[0] = rectified;
-  for (int l = 1; l < kLevels; ++l) {
+  PyrDown8U(rectified, &image->level[1], &pyramid_row_);
+  BuildFromLevel1(image);
+}
+
+void PhotometricAligner::BuildFromLevel1(Image* image) {
+  for (int l = 2; l < kLevels; ++l) {
     if (l > std::max(levels_used_, kNormLevel)) break;
     PyrDown8U(image->level[l - 1], &image->level[l], &pyramid_row_);
   }
@@ -463,6 +468,15 @@ void PhotometricAligner::PrepareFrame(const cv::Mat& cur_rectified, const cv::Ma
   BuildImage(cur_rectified, &cur_);
 }
 
+void PhotometricAligner::PrepareFrameLevel1(const cv::Mat& level1, const cv::Mat& valid_mask) {
+  PrepareGeometry(valid_mask);
+  if (level1.type() != CV_8UC1 || level1.size() != LevelSize(valid_mask.size(), 1))
+    throw std::invalid_argument("PhotometricAligner::PrepareFrameLevel1: level 1 must be 8-bit of half the mask size");
+  cur_.level[0] = cv::Mat();
+  level1.copyTo(cur_.level[1]);
+  BuildFromLevel1(&cur_);
+}
+
 bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilon_px, Eigen::Matrix3d* H_io,
                                     Result* result) {
   TemplateLevel& t = levels_[level];
@@ -615,9 +629,10 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
 PhotometricAligner::Result PhotometricAligner::Align(const Eigen::Matrix3d& H_init, int coarsest, int finest) {
   Result result;
   result.H_cur_key = H_init / H_init(2, 2);
-  if (!has_template() || cur_.level[0].empty()) return result;
+  if (!has_template()) return result;
   coarsest = std::clamp(coarsest, 0, levels_used_);
   finest = std::clamp(finest, 0, coarsest);
+  if (cur_.level[finest].empty()) return result;  // no frame prepared (level 0: PrepareFrameLevel1 alone)
   gain_ = 1.0;
   offset_ = 0.0;
   Eigen::Matrix3d H = result.H_cur_key;

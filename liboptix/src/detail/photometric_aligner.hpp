@@ -104,6 +104,22 @@ class PhotometricAligner {
   /// alive and unchanged until the last Align on it. valid_mask: the same mask as the template's.
   void PrepareFrame(const cv::Mat& cur_rectified, const cv::Mat& valid_mask);
 
+  /// PrepareFrame from the frame's pyramid level 1 alone (Rectifier::RectifyHalf: rectified straight into half
+  /// resolution; copied): levels 2.. and the local mean as in PrepareFrame, level 0 unset until SetFrameLevel0.
+  /// Align on levels >= 1 needs nothing more; Align on level 0 and SetTemplateFromFrame need SetFrameLevel0.
+  /// A tracker that uses it must prepare every frame so (keyframes included): template and frame levels then come
+  /// from the same operator.
+  void PrepareFrameLevel1(const cv::Mat& level1, const cv::Mat& valid_mask);
+  /// Level 0 (the full-resolution rectified image) of the frame prepared by PrepareFrameLevel1; it must stay alive
+  /// and unchanged until the last Align on it.
+  void SetFrameLevel0(const cv::Mat& cur_rectified) {
+    cur_.level[0] = cur_rectified;
+    cur_.has_smooth0 = false;
+  }
+  bool frame_has_level0() const { return !cur_.level[0].empty(); }
+  /// The template's pyramid level (8-bit, 1 <= level <= 2).
+  const cv::Mat& template_level(int level) const { return key_.level[level]; }
+
   /// Aligns the prepared frame, coarse to fine over levels coarsest..finest (0 = the dense level-0 set, which
   /// smooths level 0 of the frame on first use), starting from H_init (keyframe -> current, normalized).
   Result Align(const Eigen::Matrix3d& H_init, int coarsest, int finest);
@@ -147,6 +163,7 @@ class PhotometricAligner {
 
   void PrepareGeometry(const cv::Mat& valid_mask);
   void BuildImage(const cv::Mat& rectified, Image* image);
+  void BuildFromLevel1(Image* image);  // levels 2.. and the local mean from level 1
   void EnsureSmooth0(Image* image);
   double LocalMean(const Image& image, double u0, double v0) const;
   void BuildTemplate();  // all levels from key_
