@@ -58,6 +58,9 @@ optix_add_test(test_loop_closer SOURCES test_loop_closer.cpp LIBS optix)
 optix_add_test(test_tracker_facade SOURCES test_tracker_facade.cpp LIBS optix optix_sim)
 # A frame reported ok never carries a wrong motion (issue 9): disturbed, seeded sequences at three sizes.
 optix_add_test(test_tracker_safety SOURCES test_tracker_safety.cpp LIBS optix optix_sim)
+# Content fixed in the image (drape, sheet, hot spots) masked out of the tracker (issue 4).
+optix_add_test(test_static_region_mask SOURCES test_static_region_mask.cpp LIBS optix optix_sim)
+target_include_directories(test_static_region_mask PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 # bench/update_results.sh's splice logic on fake benchmark output (bash + coreutils only).
 add_test(NAME test_update_results COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_update_results.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(test_update_results PROPERTIES TIMEOUT 300 LABELS bench)

@@ -6,6 +6,7 @@
 #include "detail/keyframe_tilt.hpp"
 #include "detail/photometric_aligner.hpp"
 #include "detail/planar_motion.hpp"
+#include "detail/static_region_mask.hpp"
 #include "optix/rectifier.hpp"
 
 #include <opencv2/calib3d.hpp>
@@ -176,6 +177,10 @@ struct FrameTracker::Impl {
   cv::Mat key_image, check_buffer, check_tmp;
   bool check_prepared = false;  // check_buffer holds this frame
   double reference_zncc = 0.0;
+  // Content fixed in the image (options.mask_fixed_in_image; detail/static_region_mask.hpp), on the aligner's
+  // pyramid level 2; static_valid: the valid view there (eroded by that level's smoothing support).
+  detail::StaticRegionMask static_mask;
+  cv::Mat static_valid;
 
   Impl(const CameraCalibration& calib, const FrameTrackerOptions& opts)
       : calibration(calib), options(opts), camera(calib), extractor(opts.features),
@@ -207,6 +212,15 @@ struct FrameTracker::Impl {
     cur_features.clear();
     frames_since_features = 0;
     reference_zncc = 0.0;
+    static_mask.Reset();
+  }
+
+  // A tracked frame is offered to the fixed-in-image statistics (it becomes a sample once most of the view changed
+  // since the last one; its pyramid level is in the aligner while frame_prepared).
+  void UpdateStaticMask() {
+    if (!options.mask_fixed_in_image || static_valid.empty() || !frame_prepared) return;
+    if (static_mask.Offer(aligner.frame_level(static_mask.level()), static_valid) && static_mask.active())
+      aligner.SetExcludedRegion(static_mask.mask(), static_mask.level());
   }
 
   detail::WarpAgreementRule WarpRule() const {
@@ -274,14 +288,31 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
     // Smoothing (3 sigma) plus the bilinear neighbour must stay inside valid pixels.
     cv::erode(s.rectifier->valid_mask(), s.photometric_mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(9, 9)),
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-    s.half_mask.create((s.photometric_mask.rows + 1) / 2, (s.photometric_mask.cols + 1) / 2, CV_8UC1);
-    for (int v = 0; v < s.half_mask.rows; ++v)
-      for (int u = 0; u < s.half_mask.cols; ++u)
-        s.half_mask.at<unsigned char>(v, u) = s.photometric_mask.at<unsigned char>(2 * v, 2 * u);
     // What the first frame would compute first for these masks (the feature extractor's patch erosion, the
     // aligner's level masks and normalization denominator; about 60 ms of CPU at 1288x964), computed here instead.
     s.extractor.PrepareMask(s.rectifier->valid_mask().size(), s.rectifier->valid_mask());
     if (options.photometric_refinement) s.aligner.PrepareMask(s.photometric_mask);
+    s.half_mask.create((s.photometric_mask.rows + 1) / 2, (s.photometric_mask.cols + 1) / 2, CV_8UC1);
+    for (int v = 0; v < s.half_mask.rows; ++v)
+      for (int u = 0; u < s.half_mask.cols; ++u)
+        s.half_mask.at<unsigned char>(v, u) = s.photometric_mask.at<unsigned char>(2 * v, 2 * u);
+    if (options.mask_fixed_in_image && options.photometric_refinement) {
+      // Level 2 of the aligner's pyramid: a pixel there smooths about 12 rectified px around (4 v, 4 u).
+      detail::StaticRegionOptions so;
+      const int shift = so.level, scale = 1 << shift;
+      cv::Mat eroded;
+      cv::erode(s.rectifier->valid_mask(), eroded,
+                cv::getStructuringElement(cv::MORPH_RECT, cv::Size(6 * scale + 1, 6 * scale + 1)), cv::Point(-1, -1), 1,
+                cv::BORDER_CONSTANT, cv::Scalar(0));
+      cv::Size size = eroded.size();
+      for (int l = 0; l < shift; ++l) size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);
+      s.static_valid.create(size, CV_8UC1);
+      for (int v = 0; v < size.height; ++v)
+        for (int u = 0; u < size.width; ++u)
+          s.static_valid.at<unsigned char>(v, u) =
+              eroded.at<unsigned char>(std::min(scale * v, eroded.rows - 1), std::min(scale * u, eroded.cols - 1));
+      s.static_mask = detail::StaticRegionMask(so);
+    }
   } else {
     cv::Mat K(3, 3, CV_64F), dist;
     for (int r = 0; r < 3; ++r)
@@ -399,6 +430,10 @@ TrackResult FrameTracker::Track(const cv::Mat& raw_grey, TimestampNs t_ns) {
 void FrameTracker::Reset() { impl_->ResetState(); }
 
 const FrameFeatures& FrameTracker::current_features() const { return impl_->cur_features; }
+const cv::Mat& FrameTracker::fixed_in_image_mask() const {
+  static const cv::Mat kNone;
+  return impl_->static_mask.active() ? impl_->static_mask.mask() : kNone;
+}
 const cv::Mat& FrameTracker::valid_mask() const {
   return impl_->rectifier ? impl_->rectifier->valid_mask() : impl_->full_mask;
 }
@@ -699,6 +734,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
         lost_frames = 0;
         T_key_prev = T_direct;
         ++frames_since_features;
+        UpdateStaticMask();
         return result;
       }
     }
@@ -711,6 +747,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   {
     const Stopwatch watch;
     extractor.ExtractFloor(*rectifier, rectified, &cur_features);
+    if (options.mask_fixed_in_image) static_mask.FilterFeatures(&cur_features);
     result.timing.detect_ms = watch.ms();
   }
   result.num_features = static_cast<int>(cur_features.size());
@@ -929,6 +966,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   prev_floor_distance_mm = cur_floor_distance_mm;
   prev_tilt_rad = cur_tilt_rad;
   lost_frames = 0;
+  UpdateStaticMask();  // before MakeKeyframe takes the frame's pyramid over
   if (switching) {
     // Floor distance: the chain re-referenced to the calibration as the mean (floor_scale_estimator.hpp). Tilt:
     // this frame's, pulled toward the calibrated mount (keyframe_tilt.hpp; else by floor_estimate_leak).

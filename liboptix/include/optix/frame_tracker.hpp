@@ -109,6 +109,13 @@ struct FrameTrackerOptions {
   /// A direct result further than this from the constant-velocity prediction (px at the view's corners) is a
   /// sudden jump (kidnapping, a violated prior): the frame runs features (guided, then unguided).
   double direct_max_prior_deviation_px = 3.0;
+  /// Detect image regions whose content is fixed in the image (a drape or sheet hanging in front of the lens, the
+  /// light's specular hot spots: it moves with the camera, not with the floor) and leave them out of the keyframe
+  /// template, the photometric alignment and the features (liboptix/src/detail/static_region_mask.hpp: per pixel,
+  /// the share of the image gradient's energy that stays put while the floor moves, over about 8 frames, each taken
+  /// once most of the view has changed since the last). Such content otherwise pulls the alignment toward zero
+  /// motion. Nothing is flagged before 6 such frames, nor while the camera stands still.
+  bool mask_fixed_in_image = true;
 
   // ---- Absolute warp check (optix mode; liboptix/src/detail/alignment_checks.hpp) ----
   /// A frame is ok only when keyframe and frame agree through the estimated motion: over textured 16 x 16 px
@@ -277,6 +284,10 @@ class FrameTracker {
 
   /// Valid-pixel mask of the rectified image (CV_8UC1, 255 = floor seen through the valid lens region).
   const cv::Mat& valid_mask() const;
+  /// Content fixed in the image (FrameTrackerOptions::mask_fixed_in_image): CV_8UC1 at a quarter of the rectified
+  /// size (pixel (i, j) centred on rectified pixel (4 j, 4 i)), 255 where it is left out of the alignment and
+  /// the features; empty while nothing is detected yet (or the option is off, or thesis mode).
+  const cv::Mat& fixed_in_image_mask() const;
   /// Floor sampling of the rectified image, mm/px (thesis mode: lambda).
   double mm_per_px() const;
   /// Rectified pixel -> floor point in the cam frame, mm (thesis mode: X = lambda (u - cx), Y = -lambda (v - cy)).

@@ -318,8 +318,10 @@ void PhotometricAligner::BuildDenseTemplate() {
         const unsigned char* bad = bad0_.ptr<unsigned char>(v);
         const float* pgx = gx0_.ptr<float>(v);
         const float* pgy = gy0_.ptr<float>(v);
+        const unsigned char* ex =
+            excluded_.empty() ? nullptr : excluded_.ptr<unsigned char>(std::min(ExcludedIndex(v), excluded_.rows - 1));
         for (int u = bx; u < x_end; ++u) {
-          if (m[u] == 0 || bad[u] != 0) continue;
+          if (m[u] == 0 || bad[u] != 0 || (ex && ex[std::min(ExcludedIndex(u), excluded_.cols - 1)])) continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
           if (g2 >= min_g2) candidates_.emplace_back(g2, cv::Point(u, v));
         }
@@ -403,8 +405,13 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
         const unsigned char* sat = saturated_.ptr<unsigned char>(v);
         const float* pgx = gx_.ptr<float>(v);
         const float* pgy = gy_.ptr<float>(v);
+        const unsigned char* ex =
+            excluded_.empty() ? nullptr
+                              : excluded_.ptr<unsigned char>(std::min(ExcludedIndex(scale * v), excluded_.rows - 1));
         for (int u = bx; u < x_end; ++u) {
-          if (m[u] == 0 || sat[u] != 0) continue;
+          if (m[u] == 0 || sat[u] != 0 ||
+              (ex && ex[std::min(ExcludedIndex(scale * u), excluded_.cols - 1)]))
+            continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
           if (g2 >= min_g2) candidates_.emplace_back(g2, cv::Point(u, v));
         }
@@ -491,6 +498,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   const int cols = raw.cols, rows = raw.rows;
   const int sat = options_.saturation_level;
   const int dof = options_.full_homography ? 8 : 4;
+  const bool excluded = !excluded_.empty();
   const Eigen::Matrix<double, 8, 4> basis = SimilarityBasis();
   const double corner_x = 0.5 * geometry_.size.width / focal_px_, corner_y = 0.5 * geometry_.size.height / focal_px_;
   std::fill(t.weight.begin(), t.weight.end(), 1.0);
@@ -509,6 +517,9 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       const double wx = H(0, 0) * t.x[i] + H(0, 1) * t.y[i] + H(0, 2);
       const double wy = H(1, 0) * t.x[i] + H(1, 1) * t.y[i] + H(1, 2);
       const double u0 = center_px_.x() + focal_px_ * wx / wz, v0 = center_px_.y() + focal_px_ * wy / wz;
+      if (excluded && (Excluded(u0, v0) || Excluded(center_px_.x() + focal_px_ * t.x[i],
+                                                    center_px_.y() + focal_px_ * t.y[i])))
+        continue;  // fixed-in-image content at either end (SetExcludedRegion)
       const double u = u0 * inv_scale, v = v0 * inv_scale;
       if (!(u >= 0.0 && v >= 0.0)) continue;
       const int iu = static_cast<int>(u), iv = static_cast<int>(v);
@@ -624,6 +635,12 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     if (moved < epsilon_px) break;
   }
   return H.allFinite();
+}
+
+bool PhotometricAligner::Excluded(double u0, double v0) const {
+  if (!(u0 >= 0.0 && v0 >= 0.0)) return false;
+  const int iu = ExcludedIndex(static_cast<int>(u0 + 0.5)), iv = ExcludedIndex(static_cast<int>(v0 + 0.5));
+  return iu < excluded_.cols && iv < excluded_.rows && excluded_.ptr<unsigned char>(iv)[iu] != 0;
 }
 
 PhotometricAligner::Result PhotometricAligner::Align(const Eigen::Matrix3d& H_init, int coarsest, int finest) {

@@ -127,6 +127,18 @@ class PhotometricAligner {
   /// PrepareFrame + Align on level 0 only (the accurate refinement from a good initial guess).
   Result Align(const cv::Mat& cur_rectified, const cv::Mat& valid_mask, const Eigen::Matrix3d& H_init);
 
+  /// Pixels left out because their content is fixed in the image (detail/static_region_mask.hpp): CV_8UC1 at
+  /// 1/2^shift of the level-0 size, non-zero = excluded; empty = none. Template pixels on it are not selected
+  /// (SetTemplate*), and Align skips a template pixel while its keyframe position or its warped position is on it.
+  /// Shares the caller's data (read at each call; the caller keeps it alive and may update it in place).
+  void SetExcludedRegion(const cv::Mat& mask, int shift) {
+    excluded_ = mask;
+    excluded_shift_ = shift;
+  }
+  /// The prepared frame's pyramid level (8-bit, 1 <= level <= coarsest_level or 2), from PrepareFrame until the
+  /// next SetTemplateFromFrame.
+  const cv::Mat& frame_level(int level) const { return cur_.level[level]; }
+
  private:
   static constexpr int kLevels = 4;
   static constexpr int kNormLevel = 2;  // the local mean lives on this level
@@ -187,6 +199,13 @@ class PhotometricAligner {
   cv::Mat box_tmp_;
   NormalizeWorkspace normalize_;
   double gain_ = 1.0, offset_ = 0.0;
+  cv::Mat excluded_;  // SetExcludedRegion
+  int excluded_shift_ = 0;
+  bool Excluded(double u0, double v0) const;  // level-0 pixel on excluded_
+  // excluded_ index of level-0 index i (its pixel j is centred on level-0 pixel 2^shift j: the nearest one).
+  int ExcludedIndex(int i) const {
+    return excluded_shift_ > 0 ? (i + (1 << (excluded_shift_ - 1))) >> excluded_shift_ : i;
+  }
 };
 
 }  // namespace optix::detail
