@@ -10,6 +10,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -65,10 +66,10 @@ struct SafetyStats {
   double tol_mm = 0.0, tol_deg = 0.0;
 };
 
-// Tolerance of an ok frame's step against the truth: translation max(0.5 mm, 2 px) + 1 % of the step, yaw
-// max(0.1 deg, the angle that moves the view's corner by 2 px). Below 2 px the direct alignment can still be off on
-// disturbed frames at 160x120 (see docs/reliability.md); this test is about wrong optima and missed jumps.
-constexpr double kTolMm = 0.5, kTolPx = 2.0, kTolFraction = 0.01, kTolDeg = 0.1;
+// Tolerance of an ok frame's step against the truth: translation max(0.5 mm, 1.25 px) + 1 % of the step, yaw
+// max(0.1 deg, the angle that moves the view's corner by 1.25 px). Measured worst ok step (docs/reliability.md):
+// 0.92 px at 160x120, 0.35 px at 320x240, 0.11 px at 644x482 (first frames of a sequence aside).
+constexpr double kTolMm = 0.5, kTolPx = 1.25, kTolFraction = 0.01, kTolDeg = 0.1;
 struct Tolerance {
   double mm, deg;
 };
@@ -240,9 +241,11 @@ void CheckSize(int width, int frames, const std::vector<std::uint64_t>& seeds, i
 
 TEST_CASE("No confident wrong pose at 160x120", "[tracker_safety]") { CheckSize(160, 150, {11, 12, 13, 14}); }
 TEST_CASE("No confident wrong pose at 320x240", "[tracker_safety]") { CheckSize(320, 120, {21, 22, 23}); }
-// Known: seed 31 frame 9, the first frame of a textured sheet fixed in the image over ~30 % of the view, is ok via
-// the direct path with a 2.4 px (1.1 mm) error: the sheet biases the alignment without failing its checks.
-TEST_CASE("No confident wrong pose at 644x482", "[tracker_safety]") { CheckSize(644, 60, {31, 32}, 1); }
+// Seed 31 frames 9-10 (a textured sheet fixed in the image over ~30 % of the view, also in the keyframe made on
+// frame 8) were ok via the direct path with 2.4 / 1.7 px errors until the residual-shift consistency check
+// (alignment_checks.hpp): the sheet matches at no image motion, the floor at the camera's, and the alignment
+// settles between them with both still correlating.
+TEST_CASE("No confident wrong pose at 644x482", "[tracker_safety]") { CheckSize(644, 60, {31, 32}); }
 
 TEST_CASE("A jump of ten steps in the C-API test scene is not a confident small step", "[tracker_safety]") {
   // tests/c_api_test_scene.cpp: 2 mm, 0.5 mm, 0.25 deg per frame; frames 0..10 tracked, then frame 20 (a jump of
@@ -279,4 +282,109 @@ TEST_CASE("A jump of ten steps in the C-API test scene is not a confident small 
     }
     if (r.status != TrackStatus::kLost) previous = k;
   }
+}
+
+// Two motions in one view (issue 9): a textured sheet over part of the view (its edge and texture moving together)
+// slides with its own motion (a moving drape, an instrument tray) while the camera moves over the floor. No frame
+// may be ok with a wrong step; once the sheet has moved against the floor since the keyframe by more than twice the
+// RANSAC threshold, its matches form a second rigid motion and the frame is not ok at all. Run with the full
+// tracker and with photometric refinement off (the sheet over 40 % of the view).
+namespace {
+
+struct TwoMotionStats {
+  int ok = 0, wrong = 0, measurable = 0, measurable_ok = 0, second_motion = 0;
+};
+TwoMotionStats RunTwoMotions(bool photometric, double sheet_fraction, double sheet_speed_mm) {
+  const CameraCalibration calib = SafetyCamera(320);
+  sim::TextureOptions texture_options;
+  texture_options.kind = sim::TextureKind::kTerrazzo;
+  texture_options.seed = 41;
+  texture_options.texel_mm = 0.8 / 3.0;
+  const auto floor = sim::MakeFloorTexture(texture_options);
+  texture_options.kind = sim::TextureKind::kEpoxyFlake;
+  texture_options.seed = 141;
+  const auto sheet = sim::MakeFloorTexture(texture_options);
+  sim::RenderOptions render;
+  render.supersampling = 1;
+  render.max_time_samples = 1;
+  FrameTrackerOptions options;
+  options.photometric_refinement = photometric;
+  FrameTracker tracker(calib, options);
+  const Tolerance tol = TrackerTolerance(tracker);
+  // Camera: 1.5 mm, 0.8 mm and 0.1 deg per frame. From frame 10 on the sheet covers the image's right
+  // sheet_fraction; its texture is rendered at its own pose, which follows the camera plus sheet_step per frame,
+  // so in the image it slides by sheet_step per frame against the floor.
+  const SE2 camera_step(1.5, 0.8, DegToRad(0.1)), sheet_step(-sheet_speed_mm, 0.5 * sheet_speed_mm, 0.0);
+  SE2 T_world_cam(200.0, -100.0, 0.3), T_world_sheet(5000.0, 0.0, 0.0), T_world_prev = T_world_cam;
+  const double threshold_mm = 2.0 * options.ransac_threshold_px * tracker.mm_per_px();
+  double sheet_since_key_mm = 0.0;  // the sheet's motion against the floor since the keyframe
+  bool sheet_in_key = false;
+  double sheet_edge_px = (1.0 - sheet_fraction) * calib.image_width;
+  TwoMotionStats stats;
+  for (int k = 0; k < 40; ++k) {
+    T_world_cam = T_world_cam * camera_step;
+    cv::Mat frame = sim::RenderFrame(*floor, calib, T_world_cam, T_world_cam, render, 4100 + k);
+    const bool sheet_in_view = k >= 10;
+    if (sheet_in_view) {
+      T_world_sheet = T_world_sheet * camera_step * sheet_step;
+      const cv::Mat sheet_frame = sim::RenderFrame(*sheet, calib, T_world_sheet, T_world_sheet, render, 4200 + k);
+      // Its left edge moves with it (the texture's image motion across the view, about mm / 0.85 mm per px).
+      const double px_per_mm = calib.camera_matrix(0, 0) / calib.floor_distance_mm;
+      if (k > 10) sheet_edge_px -= (camera_step * sheet_step).x_mm() * px_per_mm;
+      const int x0 = std::clamp(static_cast<int>(std::lround(sheet_edge_px)), 0, frame.cols - 1);
+      const cv::Rect rect(x0, 0, frame.cols - x0, frame.rows);
+      sheet_frame(rect).copyTo(frame(rect));
+      sheet_since_key_mm += sheet_step.translation_mm().norm();
+    }
+    const TrackResult r = tracker.Track(frame, static_cast<TimestampNs>(k + 1) * 33333333);
+    const SE2 truth = T_world_prev.inverse() * T_world_cam;
+    if (r.status != TrackStatus::kLost) T_world_prev = T_world_cam;
+    // Two motions are measurable when the keyframe holds the sheet and it has moved since by more than twice the
+    // RANSAC threshold.
+    const bool measurable = sheet_in_view && sheet_in_key && sheet_since_key_mm > threshold_mm;
+    INFO("sheet " << sheet_speed_mm << " mm/frame, photometric " << photometric << ", frame " << k << ": "
+                  << TrackStatusName(r.status) << " via " << TrackPathName(r.timing.path) << " (" << r.reason
+                  << "), step (" << r.T_prev_cur.x_mm() << ", " << r.T_prev_cur.y_mm() << ") mm, truth ("
+                  << truth.x_mm() << ", " << truth.y_mm() << ") mm, sheet moved " << sheet_since_key_mm
+                  << " mm since the keyframe");
+    stats.measurable += measurable ? 1 : 0;
+    stats.second_motion += r.reason.find("second motion") != std::string::npos ? 1 : 0;
+    if (r.keyframe_changed) {
+      sheet_since_key_mm = 0.0;
+      sheet_in_key = sheet_in_view;
+    }
+    if (r.status != TrackStatus::kOk || k == 0) continue;
+    ++stats.ok;
+    const SE2 error = truth.inverse() * r.T_prev_cur;
+    const bool bad = error.translation_mm().norm() > tol.mm + kTolFraction * truth.translation_mm().norm() ||
+                     std::abs(error.yaw_deg()) > tol.deg;
+    CHECK_FALSE(bad);
+    stats.wrong += bad ? 1 : 0;
+    stats.measurable_ok += measurable ? 1 : 0;
+    CHECK_FALSE(measurable);
+  }
+  WARN("two motions, photometric " << photometric << ", sheet over " << 100 * sheet_fraction << " % at "
+                                   << sheet_speed_mm << " mm/frame: ok " << stats.ok << ", wrong ok steps "
+                                   << stats.wrong << ", frames with measurable two motions " << stats.measurable
+                                   << " (ok " << stats.measurable_ok << "), reason 'second motion' "
+                                   << stats.second_motion);
+  return stats;
+}
+
+}  // namespace
+
+TEST_CASE("A textured object moving across the view with its own motion is not a confident pose",
+          "[tracker_safety]") {
+  int second_motion = 0;
+  for (const double speed_mm : {0.4, 1.2}) {
+    const TwoMotionStats full = RunTwoMotions(true, 0.5, speed_mm);
+    CHECK(full.measurable > 5);
+    second_motion += full.second_motion;
+  }
+  const TwoMotionStats features = RunTwoMotions(false, 0.4, 1.2);
+  CHECK(features.measurable > 5);
+  second_motion += features.second_motion;
+  // The feature path names the second motion (other checks, inlier coverage and warp agreement, usually see the
+  // sheet too).
+  CHECK(second_motion >= 5);
 }

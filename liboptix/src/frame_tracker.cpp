@@ -102,6 +102,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
     return fail("min_warp_agreeing_fraction must be in [0, 1]");
   if (!(min_warp_contrast_ratio >= 0.0 && min_warp_contrast_ratio <= 1.0))
     return fail("min_warp_contrast_ratio must be in [0, 1]");
+  if (!(max_second_motion_support >= 0.0 && max_second_motion_support <= 1.0))
+    return fail("max_second_motion_support must be in [0, 1]");
   return true;
 }
 
@@ -175,6 +177,7 @@ struct FrameTracker::Impl {
   // Absolute warp check (detail/alignment_checks.hpp): keyframe and frame smoothed (binomial, sigma 1 px), and the
   // mean ZNCC of the last frame that features and photometry both verified (0: none yet).
   cv::Mat key_image, check_buffer, check_tmp;
+  detail::WarpAgreementWorkspace check_workspace;
   bool check_prepared = false;  // check_buffer holds this frame
   double reference_zncc = 0.0;
   // Content fixed in the image (options.mask_fixed_in_image; detail/static_region_mask.hpp), on the aligner's
@@ -236,18 +239,26 @@ struct FrameTracker::Impl {
     if (half_raw != nullptr && !aligner.frame_has_level0()) {
       // A direct frame of Track(): the same check on pyramid level 1 of keyframe and frame, in its px (blocks and
       // sample step halved: the same keyframe sample points; pyrDown's smoothing is SmoothForCheck's binomial).
+      // Shift thresholds in level-1 px (gradients per level-1 px are twice as steep); results in level-0 px.
       detail::WarpAgreementOptions o;
       o.block_px = std::max(2, o.block_px / 2);
       o.sample_step_px = std::max(1, o.sample_step_px / 2);
-      return detail::MeasureWarpAgreement(aligner.template_level(1), *half_frame, half_mask, H_cur_key,
-                                          0.5 * principal_px, 0.5 * focal_px, o);
+      o.min_shift_gradient *= 2.0;
+      o.max_block_shift_px *= 0.5;
+      o.outlier_shift_px *= 0.5;
+      detail::WarpAgreement a = detail::MeasureWarpAgreement(aligner.template_level(1), *half_frame, half_mask,
+                                                             H_cur_key, 0.5 * principal_px, 0.5 * focal_px, o,
+                                                             &check_workspace);
+      a.shift_px *= 2.0;
+      a.residual_shift_px *= 2.0;
+      return a;
     }
     if (!check_prepared) {
       detail::SmoothForCheck(rectified, &check_buffer, &check_tmp);
       check_prepared = true;
     }
     return detail::MeasureWarpAgreement(key_image, check_buffer, photometric_mask, H_cur_key, principal_px, focal_px,
-                                        detail::WarpAgreementOptions{});
+                                        detail::WarpAgreementOptions{}, &check_workspace);
   }
 
   // The full-resolution rectified frame into track_buffer (the aligner's level 0) when a Track() call needs it.
@@ -840,6 +851,27 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                 " mm");
   result.residual_mm = fit.rms_residual_mm;
   std::vector<std::string> degraded;
+  // Two motions in one view: the matches RANSAC left out hold a second rigid motion of comparable support (a
+  // moving textured object, half the view sliding). The fitted motion may follow either, or the photometric
+  // refinement a compromise: not a confident pose.
+  if (options.max_second_motion_support > 0.0 && matches.size() >= fit.inliers.size() + options.min_inliers) {
+    std::vector<char> is_inlier(matches.size(), 0);
+    for (int i : fit.inliers) is_inlier[static_cast<std::size_t>(i)] = 1;
+    std::vector<Eigen::Vector2d> a, b;
+    for (std::size_t i = 0; i < matches.size(); ++i) {
+      if (is_inlier[i]) continue;
+      a.push_back(key_features.points_cam_mm[matches[i].train]);
+      b.push_back(cur_features.points_cam_mm[matches[i].query]);
+    }
+    const RigidFitResult second = FitRigid2DRobust(a, b, fit_options);
+    const double support = static_cast<double>(second.inliers.size()) / static_cast<double>(fit.inliers.size());
+    const double apart_px = second.success ? difference_px(second.T_a_b, fit.T_a_b) : 0.0;
+    if (second.success && support >= options.max_second_motion_support &&
+        apart_px > 2.0 * options.ransac_threshold_px)
+      degraded.push_back("a second motion in view (" + std::to_string(second.inliers.size()) + " matches vs " +
+                         std::to_string(fit.inliers.size()) + ", " + std::to_string(apart_px) + " px apart)");
+  }
+
 
   // 2. Photometric refinement against the keyframe and the floor geometry it implies.
   double cur_floor_distance_mm = key_floor_distance_mm;

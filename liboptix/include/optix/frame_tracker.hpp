@@ -121,14 +121,20 @@ struct FrameTrackerOptions {
   /// A frame is ok only when keyframe and frame agree through the estimated motion: over textured 16 x 16 px
   /// blocks (both images smoothed, sigma 1 px) the mean zero-mean normalized cross-correlation is at least
   /// min_warp_zncc (-1..1) and at least min_warp_zncc_ratio (0..1) times that of the last frame verified by
-  /// features and photometry, and at least min_warp_agreeing_fraction (0..1) of the blocks reach ZNCC 0.5. A direct
-  /// frame failing it runs features; a feature frame failing it is degraded.
+  /// features and photometry, and at least min_warp_agreeing_fraction (0..1) of the blocks reach ZNCC 0.5; the
+  /// blocks' own residual shifts (one Lucas-Kanade step each) leave a common correction of at most 1 px and at most
+  /// 45 % of them disagree with it beyond their noise (a second motion in view: an image-fixed textured sheet in the
+  /// keyframe, a moving object). A direct frame failing it runs features; a feature frame failing it is degraded.
   double min_warp_zncc = 0.5;
   double min_warp_zncc_ratio = 0.75;
   double min_warp_agreeing_fraction = 0.75;
   /// ... and the frame's texture contrast through the warp is at least this fraction (0..1) of the keyframe's (a
   /// low-contrast, blurred or defocused frame measures its motion with proportionally more noise).
   double min_warp_contrast_ratio = 0.5;
+  /// Feature path: a second rigid motion among the matches RANSAC left out, with at least this share (0..1) of the
+  /// first motion's inliers and more than 2 ransac_threshold_px away from it, makes the frame degraded (two motions
+  /// in one view: a moving textured object, half the view sliding). 0 turns the check off.
+  double max_second_motion_support = 0.2;
 
   // ---- Keyframes (optix mode) ----
   /// Switch keyframe when the overlap of the current view with the keyframe drops below this fraction (0..1).

@@ -11,10 +11,24 @@
 // variance per block remove gain, offset and the slowly varying camera-fixed illumination (vignetting, hot-spot
 // flanks). At the right warp the ZNCC is near 1 (texture matches, noise aside); a warp off by more than the
 // texture's correlation length (about a pixel or two) drops it toward 0, whatever the optimizer's residual says.
+//
+// Residual shift: a warp off by a pixel or two still correlates (the smoothed texture's correlation length), but
+// then the floor under every agreeing block is displaced the same way. Per agreeing block, one Lucas-Kanade step
+// (with the block's own gain and offset) measures the shift d of the keyframe texture that best explains the
+// frame's samples, cur(w(x)) = a key(x + d) + b, with its information matrix (the block's gradient structure
+// tensor, times a^2). Those shifts are fitted by weighted least squares with one image-plane rigid correction
+// (translation t, rotation omega about the view's centre): a right warp leaves only noise (t, omega ~ 0); a warp
+// biased by something that is not the floor (an image-fixed textured sheet pulling the optimizer, a second
+// motion) leaves the floor's blocks consistently shifted. The residual is |t| + |omega| r_max, the largest
+// displacement of the correction over the blocks seen, in px. One linearized step underestimates shifts beyond
+// ~1.5 px (the smoothed texture's correlation length) but keeps their direction and grows with them, so a
+// threshold of about 1 px catches warps off by 1.5 px or more.
 #pragma once
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+
+#include <vector>
 
 namespace optix::detail {
 
@@ -22,11 +36,20 @@ struct WarpAgreementOptions {
   /// Block edge, rectified px.
   int block_px = 16;
   /// Sample spacing inside a block, px (block_px / sample_step_px samples per row).
-  int sample_step_px = 4;
+  int sample_step_px = 2;
   /// A keyframe block whose sample standard deviation is below this (grey levels) carries no texture: skipped.
   double min_block_std = 3.0;
   /// A block agrees when its ZNCC is at least this.
   double agree_zncc = 0.5;
+  /// Residual shift: a block enters the fit when its gradient tensor's smaller eigenvalue per sample is at least
+  /// min_shift_gradient^2 (grey levels per px, squared) and its own shift is at most max_block_shift_px.
+  double min_shift_gradient = 1.0;
+  double max_block_shift_px = 3.0;
+  /// A block is inconsistent with the fitted correction when its shift leaves it by a chi-square (2 degrees of
+  /// freedom, in units of the block's own fit noise) above outlier_chi2 (9.21: 1 % of pure noise) and by more
+  /// than outlier_shift_px.
+  double outlier_chi2 = 9.21;
+  double outlier_shift_px = 0.25;
 };
 
 struct WarpAgreement {
@@ -36,6 +59,30 @@ struct WarpAgreement {
   /// Mean over those blocks of the frame's sample standard deviation over the keyframe's: the frame's texture
   /// contrast relative to the keyframe's (low contrast, blur, defocus: < 1; the alignment's noise grows as 1/it).
   double contrast_ratio = 0.0;
+  /// Residual shift (see above): blocks that entered the fit (agreeing, textured in two directions), the
+  /// fitted correction's translation (px, rectified u right / v down) and rotation (rad, about center_px), and its
+  /// largest displacement over those blocks, px (0 when fewer than 3 blocks).
+  int shift_blocks = 0;
+  Eigen::Vector2d shift_px = Eigen::Vector2d::Zero();
+  double shift_rotation_rad = 0.0;
+  double residual_shift_px = 0.0;
+  /// Share of those blocks whose own shift is inconsistent with the fitted correction (WarpAgreementOptions::
+  /// outlier_chi2): the floor seen through a right warp leaves noise and resampling errors only (measured: at most
+  /// 0.26-0.37 of the blocks on the undisturbed frames of tests/test_tracker_safety); a second motion in view (an
+  /// image-fixed textured sheet in the keyframe, a moving object) or a warp off by a pixel or more leaves a
+  /// larger share.
+  double inconsistent_fraction = 0.0;
+};
+
+/// Per-block values of the residual shift fit, kept between calls so that MeasureWarpAgreement does not allocate
+/// once its capacity fits the image (the first call reserves it).
+struct WarpAgreementWorkspace {
+  struct Block {
+    double du, dv;         ///< the block's shift, px
+    double ru, rv;         ///< block centre relative to center_px, px
+    double h00, h01, h11;  ///< information matrix of the shift
+  };
+  std::vector<Block> blocks;
 };
 
 /// Binomial 5-tap smoothing ([1 4 6 4 1] / 16 per axis, about a Gaussian of sigma 1 px) of a CV_8UC1 image into
@@ -49,18 +96,22 @@ void SmoothForCheck(const cv::Mat& src, cv::Mat* dst, cv::Mat* tmp);
 /// block.
 WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const cv::Mat& valid_mask,
                                    const Eigen::Matrix3d& H_cur_key, const Eigen::Vector2d& center_px,
-                                   double focal_px, const WarpAgreementOptions& options);
+                                   double focal_px, const WarpAgreementOptions& options,
+                                   WarpAgreementWorkspace* workspace = nullptr);
 
 /// The acceptance rule: enough textured blocks (min_blocks), mean ZNCC at least min_zncc and at least
 /// min_zncc_ratio times reference_zncc (the value on the last frame verified by features and photometry; <= 0:
 /// no reference yet), at least min_agreeing_fraction of the blocks agreeing, and a contrast ratio of at least
-/// min_contrast_ratio.
+/// min_contrast_ratio, a residual shift of at most max_residual_shift_px and at most max_inconsistent_fraction of
+/// the blocks inconsistent with it.
 struct WarpAgreementRule {
   int min_blocks = 8;
   double min_zncc = 0.5;
   double min_zncc_ratio = 0.75;
   double min_agreeing_fraction = 0.6;
   double min_contrast_ratio = 0.5;
+  double max_residual_shift_px = 1.0;
+  double max_inconsistent_fraction = 0.45;
 };
 bool WarpAgrees(const WarpAgreement& agreement, double reference_zncc, const WarpAgreementRule& rule);
 
