@@ -78,9 +78,10 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
   for (int by = 0; by + block <= key.rows; by += block) {
     for (int bx = 0; bx + block <= key.cols; bx += block) {
       double sk = 0.0, sc = 0.0, skk = 0.0, scc = 0.0, skc = 0.0;
-      // Per-block Lucas-Kanade step: c = a k + b + (a d_u) g_u + (a d_v) g_v, rows J = (k, 1, g_u, g_v).
-      Eigen::Matrix4d lk_normal = Eigen::Matrix4d::Zero();
-      Eigen::Vector4d lk_rhs = Eigen::Vector4d::Zero();
+      // Per-block Lucas-Kanade step: c = a k + b + (a d_u) g_u + (a d_v) g_v, rows J = (k, 1, g_u, g_v). Its normal
+      // equations are summed entry by entry (the (k, 1) block is sk, skk, n above): an Eigen 4x4 rankUpdate per
+      // sample cost more than the whole photometric alignment of a direct frame.
+      double sku = 0.0, skv = 0.0, su = 0.0, sv = 0.0, suu = 0.0, suv = 0.0, svv = 0.0, scu = 0.0, scv = 0.0;
       int n = 0;
       bool complete = true;
       for (int v = by + step / 2; v < by + block && complete; v += step) {
@@ -112,9 +113,15 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
           const double k = kp[u];
           const double gu = 0.5 * (kp[u + 1] - kp[u - 1]);
           const double gv = 0.5 * (key.ptr<unsigned char>(v + 1)[u] - key.ptr<unsigned char>(v - 1)[u]);
-          const Eigen::Vector4d J(k, 1.0, gu, gv);
-          lk_normal.selfadjointView<Eigen::Lower>().rankUpdate(J);
-          lk_rhs += c * J;
+          sku += gu * k;
+          skv += gv * k;
+          su += gu;
+          sv += gv;
+          suu += gu * gu;
+          suv += gv * gu;
+          svv += gv * gv;
+          scu += c * gu;
+          scv += c * gv;
           sk += k;
           sc += c;
           skk += k * k;
@@ -135,7 +142,12 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
       if (zncc < options.agree_zncc) continue;
       ++agreeing;
       // The block's shift and its information (Schur complement of gain/offset, times a^2).
-      lk_normal.triangularView<Eigen::StrictlyUpper>() = lk_normal.transpose();
+      Eigen::Matrix4d lk_normal;
+      lk_normal << skk, sk, sku, skv,  //
+          sk, static_cast<double>(n), su, sv,  //
+          sku, su, suu, suv,  //
+          skv, sv, suv, svv;
+      const Eigen::Vector4d lk_rhs(skc, sc, scu, scv);
       const Eigen::Matrix2d Aaa = lk_normal.topLeftCorner<2, 2>();
       if (std::abs(Aaa.determinant()) < 1e-9) continue;
       const Eigen::Matrix2d Aaa_inv = Aaa.inverse();
