@@ -1,6 +1,8 @@
 // Absolute consistency checks of a keyframe -> frame alignment (alignment_checks.hpp).
 #include "detail/alignment_checks.hpp"
 
+#include "detail/binomial5.hpp"
+
 #include <Eigen/Dense>
 
 #include <algorithm>
@@ -28,30 +30,7 @@ bool SampleValid(const cv::Mat& image, const cv::Mat& mask, double u, double v, 
 
 }  // namespace
 
-void SmoothForCheck(const cv::Mat& src, cv::Mat* dst, cv::Mat* tmp) {
-  dst->create(src.size(), CV_8UC1);
-  tmp->create(src.size(), CV_16UC1);
-  const int w = src.cols, h = src.rows;
-  for (int v = 0; v < h; ++v) {
-    const unsigned char* s = src.ptr<unsigned char>(v);
-    std::uint16_t* t = tmp->ptr<std::uint16_t>(v);
-    for (int u = 0; u < w; ++u) {
-      const int a = s[std::max(u - 2, 0)], b = s[std::max(u - 1, 0)], c = s[u], d = s[std::min(u + 1, w - 1)],
-                e = s[std::min(u + 2, w - 1)];
-      t[u] = static_cast<std::uint16_t>(a + 4 * b + 6 * c + 4 * d + e);
-    }
-  }
-  for (int v = 0; v < h; ++v) {
-    const std::uint16_t* r0 = tmp->ptr<std::uint16_t>(std::max(v - 2, 0));
-    const std::uint16_t* r1 = tmp->ptr<std::uint16_t>(std::max(v - 1, 0));
-    const std::uint16_t* r2 = tmp->ptr<std::uint16_t>(v);
-    const std::uint16_t* r3 = tmp->ptr<std::uint16_t>(std::min(v + 1, h - 1));
-    const std::uint16_t* r4 = tmp->ptr<std::uint16_t>(std::min(v + 2, h - 1));
-    unsigned char* out = dst->ptr<unsigned char>(v);
-    for (int u = 0; u < w; ++u)
-      out[u] = static_cast<unsigned char>((r0[u] + 4 * r1[u] + 6 * r2[u] + 4 * r3[u] + r4[u] + 128) >> 8);
-  }
-}
+void SmoothForCheck(const cv::Mat& src, cv::Mat* dst, cv::Mat* tmp) { Binomial5(src, dst, tmp); }
 
 WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const cv::Mat& valid_mask,
                                    const Eigen::Matrix3d& H_cur_key, const Eigen::Vector2d& center_px,
