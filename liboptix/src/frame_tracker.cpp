@@ -670,7 +670,10 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   auto homography_guess = [&](const SE2& T_key_cur_guess, detail::PlanarMotion* init) {
     *init = detail::FloorToPlanarMotion(T_key_cur_guess, key_floor_distance_mm);
     init->sigma = prev_floor_distance_mm / key_floor_distance_mm;
-    init->tilt_cur_rad = prev_tilt_rad;
+    // With the frame's tilt not estimated it is held at the keyframe's (no relative tilt within a keyframe): the
+    // previous frame's tilt is the old keyframe's fit, and holding it against a new keyframe tilt would build a
+    // fixed relative tilt into every frame of the keyframe (a yaw bias of ~(t . dw) / 2, keyframe_tilt.hpp).
+    init->tilt_cur_rad = options.estimate_tilt ? prev_tilt_rad : key_tilt_rad;
     const Eigen::Matrix3d H_key_cur_init = detail::TiltHomography(key_tilt_rad) * detail::SimilarityHomography(*init) *
                                            detail::TiltHomography(init->tilt_cur_rad).transpose();
     return Eigen::Matrix3d(H_key_cur_init.inverse());
@@ -973,7 +976,12 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   if (switching && options.estimate_keyframe_tilt && refined_H_key_cur) {
     const detail::JointTiltFit joint = detail::FitPlanarMotionJointTilt(
         *refined_H_key_cur, key_tilt_rad, tilt_chain.sigma_rad(), refined_motion, half_extent, focal_px,
-        options.homography_noise_px, options.estimate_floor_distance, options.estimate_tilt);
+        options.homography_noise_px, options.estimate_floor_distance, /*estimate_relative_tilt=*/true);
+    // The relative tilt w_cur - w_key is fitted even with estimate_tilt off: the wobble changes over a keyframe
+    // step (~1e-3 rad at 0.15 deg wobble), and holding it at zero made w_cur = w_key, so the chained prior on
+    // w_key (its sigma shrinking every switch) froze the tilt estimate while the true tilt moved on; the frozen
+    // error then biased the yaw of every switch frame (~t . e / 2), 0.2 deg over 1750 mm straight. Its noise
+    // (~1e-4 rad, perspective row) enters only the next keyframe's tilt, not this frame's motion.
     const SE2 T_joint = detail::PlanarMotionToFloor(joint.motion, key_floor_distance_mm);
     const double d_mm = joint.motion.sigma * key_floor_distance_mm;
     const bool plausible = joint.success &&

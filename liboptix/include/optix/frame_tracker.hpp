@@ -159,7 +159,9 @@ struct FrameTrackerOptions {
   /// keyframe-frame homography (all 8 of its parameters), the keyframe's tilt under a prior chained from the
   /// previous switch. A wrong keyframe tilt e biases each keyframe's scale and yaw by about |t| |e| (t: the
   /// keyframe step in view widths); the same term (an anisotropic/shear part of the homography, not a
-  /// similarity) makes the absolute tilt observable. See liboptix/src/detail/keyframe_tilt.hpp.
+  /// similarity) makes the absolute tilt observable. The new frame's tilt is fitted here whatever estimate_tilt
+  /// says (the wobble changes over a keyframe step); it seeds only the next keyframe, not this frame's motion.
+  /// See liboptix/src/detail/keyframe_tilt.hpp.
   bool estimate_keyframe_tilt = true;
   /// Spread (1 sigma, per axis) of the true camera tilt about the calibrated mount: the prior of the first
   /// keyframe's tilt and the pull of every new keyframe's tilt toward the calibration, deg; > 0.
