@@ -2,6 +2,9 @@
 #pragma once
 
 #include "optix/camera.hpp"
+#include "optix/types.hpp"
+
+#include <cmath>
 
 namespace optix::sim::testing {
 
@@ -14,6 +17,21 @@ inline CameraCalibration ThesisLens(int width, int height) {
   c.camera_matrix << 722.473 * sx, 0, (666.673 + 0.5) * sx - 0.5, 0, 724.568 * sy, (439.090 + 0.5) * sy - 0.5, 0, 0, 1;
   c.distortion_coefficients = {-0.385, 0.227, 0.00110, -0.000491, -0.0848};
   c.floor_distance_mm = 99.12;
+  return c;
+}
+
+/// The tracker tests' camera: the thesis camera (CM3-U3-13S2M, 2.8-8 mm lens, 170 mm above the floor) at half
+/// resolution, 644x482, so the tests stay fast (mm per px doubles; tolerances are in px), mounted with tilt_deg of
+/// tilt (the floor normal tipped towards (0.6, 0.8) in the image).
+inline CameraCalibration TrackerTestCamera(double tilt_deg = 0.0) {
+  CameraCalibration c;
+  c.image_width = 644;
+  c.image_height = 482;
+  c.camera_matrix << 361.2, 0.0, 333.3, 0.0, 362.3, 219.5, 0.0, 0.0, 1.0;
+  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
+  c.floor_distance_mm = 170.0;
+  const double t = DegToRad(tilt_deg);
+  c.floor_normal_cam = Eigen::Vector3d(std::sin(t) * 0.6, std::sin(t) * 0.8, std::cos(t)).normalized();
   return c;
 }
 

@@ -5,6 +5,8 @@
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
 
+#include "sim_test_cameras.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -13,20 +15,6 @@
 using namespace optix;
 
 namespace {
-
-// The thesis camera (CM3-U3-13S2M with its 2.8-8 mm lens, 170 mm above the floor) at half resolution so the
-// tests stay fast; mm per pixel doubles, pixels are what the tolerances are stated in.
-CameraCalibration TestCamera(double tilt_deg = 0.0) {
-  CameraCalibration c;
-  c.image_width = 644;
-  c.image_height = 482;
-  c.camera_matrix << 361.2, 0.0, 333.3, 0.0, 362.3, 219.5, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
-  c.floor_distance_mm = 170.0;
-  const double t = DegToRad(tilt_deg);
-  c.floor_normal_cam = Eigen::Vector3d(std::sin(t) * 0.6, std::sin(t) * 0.8, std::cos(t)).normalized();
-  return c;
-}
 
 std::unique_ptr<sim::FloorTexture> Texture(sim::TextureKind kind, std::uint64_t seed) {
   sim::TextureOptions t;
@@ -44,7 +32,7 @@ sim::RenderOptions CleanRender() {
 }  // namespace
 
 TEST_CASE("Optix mode recovers random frame-pair motions to 0.02 px / 0.002 deg", "[frame_tracker][accuracy]") {
-  const CameraCalibration calib = TestCamera(0.7);
+  const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
   FrameTrackerOptions options;
   std::mt19937_64 rng(20261213);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
@@ -79,7 +67,7 @@ TEST_CASE("Optix mode recovers random frame-pair motions to 0.02 px / 0.002 deg"
 }
 
 TEST_CASE("Optix mode follows a fast sequence with the motion prior", "[frame_tracker][sequence]") {
-  const CameraCalibration calib = TestCamera(0.7);
+  const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
   FrameTracker tracker(calib, FrameTrackerOptions{});
   const auto texture = Texture(sim::TextureKind::kSpeckle, 5);
   // 500 mm/s and 40 deg/s at 30 fps, with motion blur over a 4 ms exposure.
@@ -114,7 +102,7 @@ TEST_CASE("Optix mode over an uneven floor: the distance chain follows the floor
   // start point 0.6 mm above the mean, 600 mm straight at 30 mm a frame. Anchoring the chain to the calibration at
   // the start would scale the whole path by 0.6 / 169.4 (2.1 mm); referenced to the floor's mean the error stays
   // well below that, and the measured height ratios follow the true ones.
-  const CameraCalibration calib = TestCamera(0.7);
+  const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
   const auto texture = Texture(sim::TextureKind::kTerrazzo, 7);
   const double phase = std::asin(0.6 / 0.8);
   auto height_mm = [&](double y_mm) { return 0.8 * std::sin(2.0 * kPi * y_mm / 300.0 + phase); };
@@ -160,7 +148,7 @@ TEST_CASE("Optix mode over an uneven floor: the distance chain follows the floor
 }
 
 TEST_CASE("Blank frames are lost, the pose is held, tracking re-acquires", "[frame_tracker][status]") {
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera();
   FrameTracker tracker(calib, FrameTrackerOptions{});
   const auto texture = Texture(sim::TextureKind::kTerrazzo, 9);
   const sim::UniformTexture blank(0.5);
@@ -179,7 +167,7 @@ TEST_CASE("Blank frames are lost, the pose is held, tracking re-acquires", "[fra
 }
 
 TEST_CASE("A largely occluded view is degraded, not ok", "[frame_tracker][status]") {
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera();
   FrameTracker tracker(calib, FrameTrackerOptions{});
   const auto texture = Texture(sim::TextureKind::kTerrazzo, 11);
   sim::RenderOptions render = CleanRender();
@@ -199,7 +187,7 @@ TEST_CASE("A largely occluded view is degraded, not ok", "[frame_tracker][status
 }
 
 TEST_CASE("Thesis mode measures frame-to-frame motion", "[frame_tracker][thesis]") {
-  CameraCalibration calib = TestCamera();
+  CameraCalibration calib = sim::testing::TrackerTestCamera();
   FrameTrackerOptions options;
   options.mode = TrackerMode::kThesis;
   FrameTracker tracker(calib, options);
@@ -249,7 +237,7 @@ TEST_CASE("Robust rigid fit rejects outliers and refines on inliers", "[features
 }
 
 TEST_CASE("Feature extractor spreads features over the grid inside the mask", "[features]") {
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera();
   const auto texture = Texture(sim::TextureKind::kSpeckle, 17);
   const cv::Mat frame = sim::RenderFrame(*texture, calib, SE2(), SE2(), CleanRender(), 1);
   FeatureExtractorOptions options;
@@ -278,7 +266,7 @@ TEST_CASE("Feature extractor spreads features over the grid inside the mask", "[
 }
 
 TEST_CASE("Feature extractor: PrepareMask changes no result, a new mask after it is honoured", "[features]") {
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera();
   const auto texture = Texture(sim::TextureKind::kTerrazzo, 5);
   const cv::Mat frame = sim::RenderFrame(*texture, calib, SE2(), SE2(), CleanRender(), 2);
   cv::Mat left(frame.size(), CV_8UC1, cv::Scalar(255)), right = left.clone();
@@ -316,8 +304,8 @@ TEST_CASE("Invalid options and inputs are rejected with a reason", "[frame_track
   options.features.grid_cols = 0;
   CHECK_FALSE(options.IsValid(&error));
   CHECK(error.find("grid") != std::string::npos);
-  CHECK_THROWS_AS(FrameTracker(TestCamera(), options), std::invalid_argument);
-  FrameTracker tracker(TestCamera(), FrameTrackerOptions{});
+  CHECK_THROWS_AS(FrameTracker(sim::testing::TrackerTestCamera(), options), std::invalid_argument);
+  FrameTracker tracker(sim::testing::TrackerTestCamera(), FrameTrackerOptions{});
   CHECK_THROWS_AS(tracker.Track(cv::Mat(10, 10, CV_8UC1, cv::Scalar(0)), 0), std::invalid_argument);
   CHECK_THROWS_AS(tracker.Track(cv::Mat(482, 644, CV_8UC3, cv::Scalar(0)), 0), std::invalid_argument);
 }

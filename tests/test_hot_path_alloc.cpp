@@ -21,6 +21,8 @@
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
 
+#include "sim_test_cameras.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <opencv2/core.hpp>
@@ -133,23 +135,6 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 using namespace optix;
 
-namespace {
-
-// The thesis camera at half resolution (as tests/test_frame_tracker.cpp), mounted with a 0.7 deg tilt.
-CameraCalibration TestCamera() {
-  CameraCalibration c;
-  c.image_width = 644;
-  c.image_height = 482;
-  c.camera_matrix << 361.2, 0.0, 333.3, 0.0, 362.3, 219.5, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
-  c.floor_distance_mm = 170.0;
-  const double t = DegToRad(0.7);
-  c.floor_normal_cam = Eigen::Vector3d(std::sin(t) * 0.6, std::sin(t) * 0.8, std::cos(t)).normalized();
-  return c;
-}
-
-}  // namespace
-
 TEST_CASE("The allocation counter sees C++ and OpenCV allocations", "[hot_path][alloc]") {
   // The counter can fail the test below: a container and a cv::Mat made inside the counted span are seen.
   CHECK(CountAllocations([] {
@@ -162,7 +147,7 @@ TEST_CASE("The allocation counter sees C++ and OpenCV allocations", "[hot_path][
           REQUIRE(m.at<unsigned char>(1, 1) == 3);
         }) >= 1);
   // A frame rectified into a fresh image (instead of a reused buffer) allocates.
-  FrameTracker tracker(TestCamera(), FrameTrackerOptions{});
+  FrameTracker tracker(sim::testing::TrackerTestCamera(0.7), FrameTrackerOptions{});
   const cv::Mat raw(482, 644, CV_8UC1, cv::Scalar(100));
   cv::Mat reused;
   tracker.Rectify(raw, &reused);
@@ -177,7 +162,7 @@ TEST_CASE("The allocation counter sees C++ and OpenCV allocations", "[hot_path][
 
 TEST_CASE("Steady-state direct frames of the optix tracker allocate nothing", "[hot_path][alloc]") {
   cv::setNumThreads(1);
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
   FrameTrackerOptions options;
   options.feature_check_interval = 0;  // no periodic feature frame inside the counted span (see the file comment)
   FrameTracker tracker(calib, options);
@@ -233,7 +218,7 @@ TEST_CASE("Steady-state direct frames through Track (half-resolution rectificati
   // aligner prepared from it, the direct alignment and its warp check on level 1. Everything but OpenCV's remap
   // scratch (see the file comment: at most 6 per call, constant) is allocation-free.
   cv::setNumThreads(1);
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
   FrameTrackerOptions options;
   options.feature_check_interval = 0;
   FrameTracker tracker(calib, options);

@@ -6,6 +6,8 @@
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
 
+#include "sim_test_cameras.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <opencv2/imgproc.hpp>
@@ -17,17 +19,6 @@ using namespace optix;
 
 namespace {
 
-// The thesis camera at half resolution (tests/test_frame_tracker.cpp).
-CameraCalibration TestCamera() {
-  CameraCalibration c;
-  c.image_width = 644;
-  c.image_height = 482;
-  c.camera_matrix << 361.2, 0.0, 333.3, 0.0, 362.3, 219.5, 0.0, 0.0, 1.0;
-  c.distortion_coefficients = {-0.30, 0.12, 0.0008, -0.0004, -0.02};
-  c.floor_distance_mm = 170.0;
-  return c;
-}
-
 struct Run {
   double final_error_mm = 0.0, path_mm = 0.0;
   double sheet_covered = 0.0, floor_flagged = 0.0;  // shares of the sheet's / the floor's level-2 pixels flagged
@@ -37,7 +28,7 @@ struct Run {
 // 48 frames of a terrazzo floor under a camera moving 3 mm + 1 mm and 0.15 deg per frame, with a textured sheet
 // over the left 30 % of the rectified view and a hot spot (+70 grey levels, sigma 8 px) fixed in the image.
 Run RunSheetSequence(bool mask_fixed_in_image) {
-  const CameraCalibration calib = TestCamera();
+  const CameraCalibration calib = sim::testing::TrackerTestCamera();
   FrameTrackerOptions options;
   options.mask_fixed_in_image = mask_fixed_in_image;
   FrameTracker tracker(calib, options);
