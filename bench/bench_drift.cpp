@@ -8,11 +8,18 @@
 //                  open-loop measure (section 3.4.2, Fig. 51: error at stops along the path against the distance
 //                  travelled, bounded by the 0.75 % envelope); unlike the final error it does not let errors cancel
 //                  on back-and-forth patterns
+//   leg drift %    worst one-way leg of the path (the motion between two rests: stops, saved points, turning
+//                  points; a path without rests is one leg): |error of the estimated relative motion over the leg|
+//                  / the leg's length. The thesis's Fig. 51 measure applied per one-way excursion: it neither lets
+//                  errors cancel when the base comes back (final error) nor divides a bounded offset near the start
+//                  by a short distance (envelope). "-" without a leg >= 50 mm
 //   max mm         largest translation error anywhere along the path
 //   revisit mm     largest open-loop error at returns to a saved point (within 1 mm of it, relative to the pose
 //                  estimated when saving): what the thesis's repositioning tasks (Figs. 53-56) would see without
 //                  loop closure; "-" for patterns without saved points
 //   rot drift %    |final yaw error| / cumulative rotation ("n/a" below 5 deg)
+//   leg rot %      worst leg with >= 5 deg of rotation: |yaw error over the leg| / the leg's rotation (Fig. 52 per
+//                  one-way excursion)
 //   wave bound %   realistic / occluded only, from the simulator's truth: the error the floor-height wave alone
 //                  leaves an ideal tracker on the optix run's keyframes, "estimator / fixed" (FloorWaveBound below):
 //                  the absolute floor distance is unobservable from floor images, so this is the physical floor
@@ -47,7 +54,7 @@
 //
 // Usage: bench_drift [--size WxH] [--fps F] [--speed MM_S] [--length MM] [--patterns "a b"] [--textures "a b"]
 //                    [--conditions "clean realistic occluded"] [--threads N] [--estimate-tilt on|off]
-//                    [--seeds "1 2 3"] [--floor-window MM]
+//                    [--seeds "1 2 3"] [--floor-window MM] [--trace FILE]
 // --seeds: disturbance seeds (floor wave phases, wobble, hot spots, drape side); one table row per seed.
 // --floor-window: FrameTrackerOptions::floor_mean_window_mm (0: the distance chain anchored at the first frame).
 // --disturbances "wave tilt wobble blur flicker hotspots": the disturbances of realistic / occluded that are on
@@ -55,11 +62,17 @@
 //   realistic[wobble].
 // --variants "anchored tilt-on anchored+tilt-on": extra optix trackers on the same frames, rows "optix:<variant>"
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
-//   off; kftilt-off: estimate_keyframe_tilt off; direct-off: direct_tracking off).
+//   off; kftilt-off: estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
+//   off).
+// --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
+//   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost) for error analysis.
 // Clean frames do not depend on the seed: the clean condition runs once (the first seed).
 // Run time: about 0.2 s of CPU per frame (rendering most of it), ~1600 frames per texture x condition at the
 // defaults; the run time is printed at the end.
-// The table starts with a line <!-- bench_drift --> so a results script can splice it into docs.
+// The table starts with a line <!-- bench_drift --> so a results script can splice it into docs. The last table
+// gives every ratio thesis / optix side by side (final drift, envelope, leg drift, max mm): on back-and-forth
+// patterns the final-error ratio compares errors that partly cancelled (mostly the thesis's), so read it with the
+// leg and max columns.
 #include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/disturbances.hpp"
@@ -75,6 +88,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -100,6 +114,7 @@ struct Args {
   // Disturbances of the realistic / occluded conditions that are on (--disturbances; error budget runs).
   std::vector<std::string> disturbances = {"wave", "tilt", "wobble", "blur", "flicker", "hotspots"};
   bool disturbances_subset = false;
+  std::string trace_path;  // --trace: per-frame truth / estimates as CSV (analysis)
 };
 
 bool Has(const std::vector<std::string>& list, const std::string& word) {
@@ -115,7 +130,7 @@ std::vector<std::string> Split(const std::string& text) {
   return out;
 }
 
-constexpr const char* kVariantWords = "anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off";
+constexpr const char* kVariantWords = "anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off, mask-off";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
 // False on an unknown word.
@@ -136,6 +151,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->estimate_keyframe_tilt = false;
     } else if (word == "direct-off") {
       options->direct_tracking = false;  // features + dense refinement on every frame
+    } else if (word == "mask-off") {
+      options->mask_fixed_in_image = false;  // no fixed-in-image mask (detail/static_region_mask)
     } else {
       return false;
     }
@@ -204,6 +221,8 @@ bool Parse(int argc, char** argv, Args* args) {
           return false;
         }
       }
+    } else if (flag == "--trace") {
+      args->trace_path = value;
     } else if (flag == "--threads") {
       args->threads = std::atoi(value.c_str());
     } else {
@@ -301,6 +320,70 @@ std::vector<TrajectoryEvent> FrameEvents(const sim::Trajectory& trajectory, doub
   return events;
 }
 
+// One-way legs of the truth path: the motions between two rests (frames whose truth pose equals the previous
+// frame's: the dwells at the saved points, the straight path's stops and the rotation's turning point). A path
+// without rests is one leg. Legs shorter than 50 mm with less than 5 deg of rotation are left out.
+struct Leg {
+  int begin = 0, end = 0;  // frames (begin: last rest frame before the motion, end: first rest frame after)
+  double length_mm = 0.0, rotation_deg = 0.0;
+};
+std::vector<Leg> OneWayLegs(const std::vector<TrajectorySample>& truth) {
+  std::vector<Leg> legs;
+  const int n = static_cast<int>(truth.size());
+  auto rests = [&](int k) {
+    if (k <= 0 || k >= n) return true;
+    const SE2 d = truth[static_cast<std::size_t>(k - 1)].T_world_base.inverse() * truth[static_cast<std::size_t>(k)].T_world_base;
+    return d.translation_mm().norm() < 1e-6 && std::abs(d.yaw_rad()) < 1e-9;
+  };
+  int begin = 0;
+  for (int k = 1; k <= n; ++k) {
+    if (k < n && !rests(k)) continue;
+    // Frames begin..k-1 move (each from its predecessor); k rests or is past the end.
+    const int end = std::min(k, n - 1);
+    if (end > begin) {
+      Leg leg{begin, end};
+      for (int j = begin + 1; j <= end; ++j) {
+        const SE2 d = truth[static_cast<std::size_t>(j - 1)].T_world_base.inverse() * truth[static_cast<std::size_t>(j)].T_world_base;
+        leg.length_mm += d.translation_mm().norm();
+        leg.rotation_deg += std::abs(RadToDeg(d.yaw_rad()));
+      }
+      if (leg.length_mm >= 50.0 || leg.rotation_deg >= 5.0) legs.push_back(leg);
+    }
+    begin = k;
+  }
+  return legs;
+}
+
+// Leg drift: the thesis's open-loop measure (section 3.4.2, Figs. 51-52: error of a one-way excursion against the
+// distance / rotation it covered) applied to every one-way leg: the error of the estimated relative motion over the
+// leg (start to end, in the leg's start frame) / the leg's truth path length, and |its yaw error| / the leg's
+// rotation (legs with >= 5 deg). The worst leg of the run is reported. Unlike the final error it does not let a
+// scale or yaw error cancel when the base comes back; unlike the envelope it does not divide a bounded offset at
+// the start of the path by a short distance. NaN where no leg qualifies.
+struct LegDrift {
+  double translation_pct = std::numeric_limits<double>::quiet_NaN();
+  double rotation_pct = std::numeric_limits<double>::quiet_NaN();
+};
+LegDrift WorstLegDrift(const std::vector<Leg>& legs, const std::vector<TrajectorySample>& truth,
+                       const std::vector<TrajectorySample>& estimate) {
+  LegDrift out;
+  for (const Leg& leg : legs) {
+    const auto a = static_cast<std::size_t>(leg.begin), b = static_cast<std::size_t>(leg.end);
+    const SE2 rel_truth = truth[a].T_world_base.inverse() * truth[b].T_world_base;
+    const SE2 rel_est = estimate[a].T_world_base.inverse() * estimate[b].T_world_base;
+    if (leg.length_mm >= 50.0) {
+      const double pct = 100.0 * (rel_est.translation_mm() - rel_truth.translation_mm()).norm() / leg.length_mm;
+      if (!(out.translation_pct >= pct)) out.translation_pct = pct;
+    }
+    if (leg.rotation_deg >= 5.0) {
+      const double err_deg = std::abs(RadToDeg(WrapAngleRad(rel_est.yaw_rad() - rel_truth.yaw_rad())));
+      const double pct = 100.0 * err_deg / leg.rotation_deg;
+      if (!(out.rotation_pct >= pct)) out.rotation_pct = pct;
+    }
+  }
+  return out;
+}
+
 struct RunResult {
   TrajectoryEvaluation eval;
   int lost = 0, degraded = 0, keyframes = 0;
@@ -317,8 +400,18 @@ int main(int argc, char** argv) {
                  "                   [--textures \"a b\"] [--conditions \"clean realistic occluded\"] [--threads N]\n"
                  "                   [--estimate-tilt on|off] [--seeds \"1 2\"] [--floor-window MM]\n"
                  "                   [--variants \"anchored tilt-on\"]\n"
-                 "                   [--disturbances \"wave tilt wobble blur flicker hotspots\"]\n";
+                 "                   [--disturbances \"wave tilt wobble blur flicker hotspots\"] [--trace FILE]\n";
     return 2;
+  }
+  std::FILE* trace = nullptr;
+  if (!args.trace_path.empty()) {
+    trace = std::fopen(args.trace_path.c_str(), "w");
+    if (trace == nullptr) {
+      std::cerr << "bench_drift: cannot write " << args.trace_path << "\n";
+      return 2;
+    }
+    std::fprintf(trace, "pattern,texture,condition,seed,mode,frame,x_mm,y_mm,yaw_deg,est_x_mm,est_y_mm,est_yaw_deg,"
+                        "keyframe,status\n");
   }
   const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::MildBarrelDistortion());
   char lengths[64] = "thesis pattern lengths";
@@ -333,9 +426,10 @@ int main(int argc, char** argv) {
   }
   std::printf("\n\n<!-- bench_drift -->\n");
   std::printf(
-      "| pattern | texture | condition | seed | mode | path mm | rot deg | trans drift %% | envelope %% | max mm | "
-      "revisit mm | rot drift %% | final mm | final deg | wave bound %% | lost | degraded | keyframes | frames/s |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "| pattern | texture | condition | seed | mode | path mm | rot deg | trans drift %% | envelope %% | leg drift %% | "
+      "max mm | revisit mm | rot drift %% | leg rot %% | final mm | final deg | wave bound %% | lost | degraded | "
+      "keyframes | frames/s |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   std::fflush(stdout);
   struct Worst {
     double trans = 0.0, envelope = 0.0, rot = 0.0;
@@ -347,6 +441,8 @@ int main(int argc, char** argv) {
     std::string pattern, texture, condition;
     int runs = 0;
     double trans[2] = {0.0, 0.0}, envelope[2] = {0.0, 0.0}, revisit[2] = {-1.0, -1.0}, wave = 0.0;
+    double leg[2] = {0.0, 0.0}, leg_rot[2] = {0.0, 0.0}, max_mm[2] = {0.0, 0.0};
+    int leg_runs = 0, leg_rot_runs = 0;
     int lost[2] = {0, 0};
     bool has_wave = false;
   };
@@ -478,16 +574,29 @@ int main(int argc, char** argv) {
               if (m == 0 && r.keyframe_changed) optix_keyframes.push_back(k);
               if (k > 0) T_world_cam_est[m] = T_world_cam_est[m] * r.T_prev_cur;
               estimates[m].push_back(TrajectorySample{k, t_s, T_world_cam_est[m] * calibration.T_base_cam.inverse()});
+              if (trace != nullptr) {
+                const SE2& est = estimates[m].back().T_world_base;
+                std::fprintf(trace, "%s,%s,%s,%llu,%s,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%d,%s\n", pattern.c_str(),
+                             texture_name.c_str(), condition.c_str(), static_cast<unsigned long long>(seed),
+                             labels[m].c_str(), k, T_world_base.translation_mm().x(), T_world_base.translation_mm().y(),
+                             T_world_base.yaw_deg(), est.translation_mm().x(), est.translation_mm().y(), est.yaw_deg(),
+                             r.keyframe_changed ? 1 : 0,
+                             r.status == TrackStatus::kOk ? "ok" : r.status == TrackStatus::kLost ? "lost" : "degraded");
+              }
             }
           }
+          const std::vector<Leg> legs = OneWayLegs(truth);
           for (std::size_t m = 0; m < modes.size(); ++m) {
             EvaluationOptions eval_options;
             results[m].eval = EvaluateTrajectory(AssociateByFrame(truth, estimates[m]), events, eval_options);
             const TrajectoryEvaluation& e = results[m].eval;
             // Rotation drift is a ratio to the cumulative rotation: meaningless for (nearly) straight paths.
             const bool has_rotation = e.cumulative_rotation_deg >= 5.0;
-            char rot[32] = "n/a", revisit[32] = "-", wave[48] = "-";
+            char rot[32] = "n/a", revisit[32] = "-", wave[48] = "-", leg_t[32] = "-", leg_r[32] = "n/a";
             if (has_rotation) std::snprintf(rot, sizeof(rot), "%.3f", e.rotation_drift_pct);
+            const LegDrift leg = WorstLegDrift(legs, truth, estimates[m]);
+            if (std::isfinite(leg.translation_pct)) std::snprintf(leg_t, sizeof(leg_t), "%.4f", leg.translation_pct);
+            if (std::isfinite(leg.rotation_pct)) std::snprintf(leg_r, sizeof(leg_r), "%.3f", leg.rotation_pct);
             if (e.repositioning_error_mm.n > 0) std::snprintf(revisit, sizeof(revisit), "%.3f", e.repositioning_error_mm.max);
             if (dist_options.floor.wave_amplitude_mm > 0.0) {
               const WaveBound b = FloorWaveBound(cam_path_mm, height_mm, optix_keyframes, calibration.floor_distance_mm,
@@ -495,11 +604,12 @@ int main(int argc, char** argv) {
               std::snprintf(wave, sizeof(wave), "%.4f / %.4f", b.estimator_pct, b.fixed_pct);
             }
             std::printf(
-                "| %s | %s | %s | %llu | %s | %.0f | %.0f | %.4f | %.4f | %.3f | %s | %s | %.3f | %.4f | %s | %d | %d | %d "
-                "| %.1f |\n",
+                "| %s | %s | %s | %llu | %s | %.0f | %.0f | %.4f | %.4f | %s | %.3f | %s | %s | %s | %.3f | %.4f | %s | %d "
+                "| %d | %d | %.1f |\n",
                 pattern.c_str(), texture_name.c_str(), condition_label.c_str(), static_cast<unsigned long long>(seed),
                 labels[m].c_str(), e.path_length_mm, e.cumulative_rotation_deg, e.translation_drift_pct,
-                e.translation_envelope_pct, e.max_translation_error_mm, revisit, rot, e.final_translation_error_mm,
+                e.translation_envelope_pct, leg_t, e.max_translation_error_mm, revisit, rot, leg_r,
+                e.final_translation_error_mm,
                 e.final_rotation_error_deg, wave, results[m].lost, results[m].degraded, results[m].keyframes,
                 results[m].frames / results[m].track_s);
             Worst& w = worst_of(condition_label + " / " + labels[m]);
@@ -517,6 +627,15 @@ int main(int argc, char** argv) {
               Summary& sum = summaries.back();
               sum.trans[m] += e.translation_drift_pct;
               sum.envelope[m] += e.translation_envelope_pct;
+              sum.max_mm[m] += e.max_translation_error_mm;
+              if (std::isfinite(leg.translation_pct)) {
+                sum.leg[m] += leg.translation_pct;
+                if (m == 0) ++sum.leg_runs;
+              }
+              if (std::isfinite(leg.rotation_pct)) {
+                sum.leg_rot[m] += leg.rotation_pct;
+                if (m == 0) ++sum.leg_rot_runs;
+              }
               if (e.repositioning_error_mm.n > 0) sum.revisit[m] = std::max(sum.revisit[m], e.repositioning_error_mm.max);
               sum.lost[m] += results[m].lost;
               if (m == 0 && dist_options.floor.wave_amplitude_mm > 0.0) {
@@ -541,23 +660,36 @@ int main(int argc, char** argv) {
   // Last table (README quotes it): optix against thesis per pattern, both drift measures, means over the seeds.
   std::printf(
       "\n| pattern | texture | condition | seeds | optix drift %% | thesis drift %% | thesis / optix | optix envelope %% | "
-      "thesis envelope %% | thesis / optix (envelope) | revisit mm optix / thesis | wave bound %% | lost optix / thesis |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "thesis envelope %% | thesis / optix (envelope) | optix leg %% | thesis leg %% | thesis / optix (leg) | "
+      "max mm optix / thesis | thesis / optix (max) | leg rot %% optix / thesis | revisit mm optix / thesis | "
+      "wave bound %% | lost optix / thesis |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (Summary& sum : summaries) {
     const double n = std::max(1, sum.runs);
     for (int m = 0; m < 2; ++m) {
       sum.trans[m] /= n;
       sum.envelope[m] /= n;
+      sum.max_mm[m] /= n;
+      sum.leg[m] /= std::max(1, sum.leg_runs);
+      sum.leg_rot[m] /= std::max(1, sum.leg_rot_runs);
     }
+    char leg[96] = "- | - | -", leg_rot[48] = "n/a";
+    if (sum.leg_runs > 0)
+      std::snprintf(leg, sizeof(leg), "%.4f | %.4f | %.1fx", sum.leg[0], sum.leg[1],
+                    sum.leg[1] / std::max(sum.leg[0], 1e-9));
+    if (sum.leg_rot_runs > 0) std::snprintf(leg_rot, sizeof(leg_rot), "%.3f / %.3f", sum.leg_rot[0], sum.leg_rot[1]);
     char revisit[48] = "-", wave[32] = "-";
     if (sum.revisit[0] >= 0.0 && sum.revisit[1] >= 0.0)
       std::snprintf(revisit, sizeof(revisit), "%.3f / %.3f", sum.revisit[0], sum.revisit[1]);
     if (sum.has_wave) std::snprintf(wave, sizeof(wave), "%.4f", sum.wave / n);
-    std::printf("| %s | %s | %s | %d | %.4f | %.4f | %.1fx | %.4f | %.4f | %.1fx | %s | %s | %d / %d |\n",
+    std::printf("| %s | %s | %s | %d | %.4f | %.4f | %.1fx | %.4f | %.4f | %.1fx | %s | %.3f / %.3f | %.1fx | %s | %s | %s "
+                "| %d / %d |\n",
                 sum.pattern.c_str(), sum.texture.c_str(), sum.condition.c_str(), sum.runs, sum.trans[0], sum.trans[1],
                 sum.trans[1] / std::max(sum.trans[0], 1e-9), sum.envelope[0], sum.envelope[1],
-                sum.envelope[1] / std::max(sum.envelope[0], 1e-9), revisit, wave, sum.lost[0], sum.lost[1]);
+                sum.envelope[1] / std::max(sum.envelope[0], 1e-9), leg, sum.max_mm[0], sum.max_mm[1],
+                sum.max_mm[1] / std::max(sum.max_mm[0], 1e-9), leg_rot, revisit, wave, sum.lost[0], sum.lost[1]);
   }
+  if (trace != nullptr) std::fclose(trace);
   std::printf("\nRun time: %.0f s\n",
               std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count());
   return 0;
