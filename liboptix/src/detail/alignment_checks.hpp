@@ -74,8 +74,15 @@ struct WarpAgreement {
   double inconsistent_fraction = 0.0;
 };
 
-/// Per-block values of the residual shift fit, kept between calls so that MeasureWarpAgreement does not allocate
-/// once its capacity fits the image (the first call reserves it).
+/// Per-block values of the residual shift fit, and the keyframe side of the check, kept between calls so that
+/// MeasureWarpAgreement does not allocate once its capacity fits the image (the first call reserves it).
+///
+/// Keyframe side (issue 8): everything that depends on the keyframe, the valid mask and the block geometry only
+/// (which blocks are complete and textured in the keyframe, their keyframe sums, the normalized coordinates of the
+/// sample grid, the mask eroded to bilinear support) is computed once and reused while those inputs stay the same
+/// (compared by content: a keyframe rebuilt into the same buffer is seen). Two such caches (the tracker checks
+/// direct frames on pyramid level 1 and feature frames at full resolution). Results are bit-identical to computing
+/// everything per call: the same sums in the same order.
 struct WarpAgreementWorkspace {
   struct Block {
     double du, dv;         ///< the block's shift, px
@@ -83,6 +90,24 @@ struct WarpAgreementWorkspace {
     double h00, h01, h11;  ///< information matrix of the shift
   };
   std::vector<Block> blocks;
+  /// A keyframe block that is complete in the valid view and textured (its share of the sums).
+  struct KeyBlock {
+    int bx, by, n;
+    double sk, skk, sku, skv, su, sv, suu, suv, svv;
+    double var_k;
+  };
+  struct KeyCache {
+    cv::Mat key, mask;  ///< copies of the inputs the cache was built from
+    cv::Mat support;    ///< mask and its right, lower and diagonal neighbours all valid (bilinear support)
+    double cx = 0.0, cy = 0.0, focal = 0.0, min_var = 0.0;
+    int block = 0, step = 0;
+    std::vector<double> xn, yn;  ///< (u - cx) / f per column, (v - cy) / f per row
+    std::vector<KeyBlock> key_blocks;
+    bool valid = false;
+    unsigned long long last_use = 0;
+  };
+  KeyCache caches[2];
+  unsigned long long uses = 0;
 };
 
 /// Binomial 5-tap smoothing ([1 4 6 4 1] / 16 per axis, about a Gaussian of sigma 1 px) of a CV_8UC1 image into
