@@ -23,7 +23,9 @@
 //   wave bound %   realistic / occluded only, from the simulator's truth: the error the floor-height wave alone
 //                  leaves an ideal tracker on the optix run's keyframes, "estimator / fixed" (FloorWaveBound below):
 //                  the absolute floor distance is unobservable from floor images, so this is the physical floor
-//                  for the floor-distance estimator, and for a tracker that does not estimate the distance at all
+//                  for the floor-distance estimator, and for a tracker that does not estimate the distance at all;
+//                  "leg est / fixed": the same two bounds for the worst leg (LegWaveBoundPct), the floors for
+//                  leg drift %
 //   lost, degraded, keyframes, frames/s (tracking only, not rendering)
 //
 // Paths (defaults; --length L sets every pattern's length to L, "pattern@L" one pattern's). They follow the
@@ -73,6 +75,7 @@
 // gives every ratio thesis / optix side by side (final drift, envelope, leg drift, max mm): on back-and-forth
 // patterns the final-error ratio compares errors that partly cancelled (mostly the thesis's), so read it with the
 // leg and max columns.
+#include "leg_drift.hpp"
 #include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/disturbances.hpp"
@@ -94,6 +97,10 @@
 #include <vector>
 
 using namespace optix;
+using optix::bench::Leg;
+using optix::bench::LegDrift;
+using optix::bench::OneWayLegs;
+using optix::bench::WorstLegDrift;
 
 namespace {
 
@@ -320,68 +327,48 @@ std::vector<TrajectoryEvent> FrameEvents(const sim::Trajectory& trajectory, doub
   return events;
 }
 
-// One-way legs of the truth path: the motions between two rests (frames whose truth pose equals the previous
-// frame's: the dwells at the saved points, the straight path's stops and the rotation's turning point). A path
-// without rests is one leg. Legs shorter than 50 mm with less than 5 deg of rotation are left out.
-struct Leg {
-  int begin = 0, end = 0;  // frames (begin: last rest frame before the motion, end: first rest frame after)
-  double length_mm = 0.0, rotation_deg = 0.0;
-};
-std::vector<Leg> OneWayLegs(const std::vector<TrajectorySample>& truth) {
-  std::vector<Leg> legs;
-  const int n = static_cast<int>(truth.size());
-  auto rests = [&](int k) {
-    if (k <= 0 || k >= n) return true;
-    const SE2 d = truth[static_cast<std::size_t>(k - 1)].T_world_base.inverse() * truth[static_cast<std::size_t>(k)].T_world_base;
-    return d.translation_mm().norm() < 1e-6 && std::abs(d.yaw_rad()) < 1e-9;
-  };
-  int begin = 0;
-  for (int k = 1; k <= n; ++k) {
-    if (k < n && !rests(k)) continue;
-    // Frames begin..k-1 move (each from its predecessor); k rests or is past the end.
-    const int end = std::min(k, n - 1);
-    if (end > begin) {
-      Leg leg{begin, end};
-      for (int j = begin + 1; j <= end; ++j) {
-        const SE2 d = truth[static_cast<std::size_t>(j - 1)].T_world_base.inverse() * truth[static_cast<std::size_t>(j)].T_world_base;
-        leg.length_mm += d.translation_mm().norm();
-        leg.rotation_deg += std::abs(RadToDeg(d.yaw_rad()));
+// The floor-height wave's share of the leg drift (same ideal tracker as FloorWaveBound; fixed_distance: d_est =
+// d_cal throughout, else the estimator): the
+// error it leaves at every frame, e(j) = e(keyframe i) + (p(j) - p(keyframe i)) x (d_est,i / d_true,i - 1), and the
+// worst leg's |e(end) - e(begin)| / leg length. A leg's mean floor height relative to the calibration (the mean
+// over the path) is a scale error no floor image can see, so this is the floor for the leg drift too.
+double LegWaveBoundPct(const std::vector<Eigen::Vector2d>& cam_path_mm, const std::vector<double>& height_mm,
+                       const std::vector<int>& keyframes, double d_cal_mm, double window_mm,
+                       const std::vector<Leg>& legs, bool fixed_distance) {
+  if (keyframes.empty() || legs.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::vector<Eigen::Vector2d> err(cam_path_mm.size(), Eigen::Vector2d::Zero());
+  double chain = 0.0, previous_chain = 0.0, sum = 0.0, weight = 0.0, offset = std::log(d_cal_mm);
+  const double log_d0 = std::log(d_cal_mm - height_mm[static_cast<std::size_t>(keyframes[0])]);
+  Eigen::Vector2d at_key = Eigen::Vector2d::Zero();
+  for (std::size_t i = 0; i < keyframes.size(); ++i) {
+    const std::size_t k = static_cast<std::size_t>(keyframes[i]);
+    const double d_true = d_cal_mm - height_mm[k];
+    if (i > 0) {
+      const std::size_t prev = static_cast<std::size_t>(keyframes[i - 1]);
+      previous_chain = chain;
+      chain = std::log(d_true) - log_d0;
+      const double s_mm = (cam_path_mm[k] - cam_path_mm[prev]).norm();
+      if (window_mm > 0.0 && s_mm > 0.0) {
+        const double keep = std::exp(-s_mm / window_mm);
+        sum = keep * sum + s_mm * 0.5 * (previous_chain + chain);
+        weight = keep * weight + s_mm;
+        offset = std::log(d_cal_mm) - sum / weight;
       }
-      if (leg.length_mm >= 50.0 || leg.rotation_deg >= 5.0) legs.push_back(leg);
     }
-    begin = k;
+    const double d_est = i == 0 || fixed_distance
+                             ? d_cal_mm
+                             : std::clamp(std::exp(chain + offset), d_cal_mm - 10.0, d_cal_mm + 10.0);
+    at_key = err[k];
+    const std::size_t next = i + 1 < keyframes.size() ? static_cast<std::size_t>(keyframes[i + 1]) : cam_path_mm.size();
+    for (std::size_t j = k; j < next; ++j) err[j] = at_key + (cam_path_mm[j] - cam_path_mm[k]) * (d_est / d_true - 1.0);
+    if (next < cam_path_mm.size()) err[next] = at_key + (cam_path_mm[next] - cam_path_mm[k]) * (d_est / d_true - 1.0);
   }
-  return legs;
-}
-
-// Leg drift: the thesis's open-loop measure (section 3.4.2, Figs. 51-52: error of a one-way excursion against the
-// distance / rotation it covered) applied to every one-way leg: the error of the estimated relative motion over the
-// leg (start to end, in the leg's start frame) / the leg's truth path length, and |its yaw error| / the leg's
-// rotation (legs with >= 5 deg). The worst leg of the run is reported. Unlike the final error it does not let a
-// scale or yaw error cancel when the base comes back; unlike the envelope it does not divide a bounded offset at
-// the start of the path by a short distance. NaN where no leg qualifies.
-struct LegDrift {
-  double translation_pct = std::numeric_limits<double>::quiet_NaN();
-  double rotation_pct = std::numeric_limits<double>::quiet_NaN();
-};
-LegDrift WorstLegDrift(const std::vector<Leg>& legs, const std::vector<TrajectorySample>& truth,
-                       const std::vector<TrajectorySample>& estimate) {
-  LegDrift out;
-  for (const Leg& leg : legs) {
-    const auto a = static_cast<std::size_t>(leg.begin), b = static_cast<std::size_t>(leg.end);
-    const SE2 rel_truth = truth[a].T_world_base.inverse() * truth[b].T_world_base;
-    const SE2 rel_est = estimate[a].T_world_base.inverse() * estimate[b].T_world_base;
-    if (leg.length_mm >= 50.0) {
-      const double pct = 100.0 * (rel_est.translation_mm() - rel_truth.translation_mm()).norm() / leg.length_mm;
-      if (!(out.translation_pct >= pct)) out.translation_pct = pct;
-    }
-    if (leg.rotation_deg >= 5.0) {
-      const double err_deg = std::abs(RadToDeg(WrapAngleRad(rel_est.yaw_rad() - rel_truth.yaw_rad())));
-      const double pct = 100.0 * err_deg / leg.rotation_deg;
-      if (!(out.rotation_pct >= pct)) out.rotation_pct = pct;
-    }
-  }
-  return out;
+  double worst = 0.0;
+  for (const Leg& leg : legs)
+    if (leg.length_mm >= 50.0)
+      worst = std::max(worst, 100.0 * (err[static_cast<std::size_t>(leg.end)] - err[static_cast<std::size_t>(leg.begin)]).norm() /
+                                  leg.length_mm);
+  return worst;
 }
 
 struct RunResult {
@@ -592,7 +579,7 @@ int main(int argc, char** argv) {
             const TrajectoryEvaluation& e = results[m].eval;
             // Rotation drift is a ratio to the cumulative rotation: meaningless for (nearly) straight paths.
             const bool has_rotation = e.cumulative_rotation_deg >= 5.0;
-            char rot[32] = "n/a", revisit[32] = "-", wave[48] = "-", leg_t[32] = "-", leg_r[32] = "n/a";
+            char rot[32] = "n/a", revisit[32] = "-", wave[80] = "-", leg_t[32] = "-", leg_r[32] = "n/a";
             if (has_rotation) std::snprintf(rot, sizeof(rot), "%.3f", e.rotation_drift_pct);
             const LegDrift leg = WorstLegDrift(legs, truth, estimates[m]);
             if (std::isfinite(leg.translation_pct)) std::snprintf(leg_t, sizeof(leg_t), "%.4f", leg.translation_pct);
@@ -601,7 +588,12 @@ int main(int argc, char** argv) {
             if (dist_options.floor.wave_amplitude_mm > 0.0) {
               const WaveBound b = FloorWaveBound(cam_path_mm, height_mm, optix_keyframes, calibration.floor_distance_mm,
                                                  args.floor_window_mm, e.path_length_mm);
-              std::snprintf(wave, sizeof(wave), "%.4f / %.4f", b.estimator_pct, b.fixed_pct);
+              const double leg_est = LegWaveBoundPct(cam_path_mm, height_mm, optix_keyframes,
+                                                     calibration.floor_distance_mm, args.floor_window_mm, legs, false);
+              const double leg_fix = LegWaveBoundPct(cam_path_mm, height_mm, optix_keyframes,
+                                                     calibration.floor_distance_mm, args.floor_window_mm, legs, true);
+              std::snprintf(wave, sizeof(wave), "%.4f / %.4f, leg %.4f / %.4f", b.estimator_pct, b.fixed_pct, leg_est,
+                            leg_fix);
             }
             std::printf(
                 "| %s | %s | %s | %llu | %s | %.0f | %.0f | %.4f | %.4f | %s | %.3f | %s | %s | %s | %.3f | %.4f | %s | %d "

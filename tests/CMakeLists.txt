@@ -14,6 +14,9 @@ function(optix_add_test name)
 endfunction()
 
 optix_add_test(test_types SOURCES test_types.cpp LIBS optix_core)
+# bench/leg_drift.hpp (header-only, bench_drift's leg drift measure).
+optix_add_test(test_leg_drift SOURCES test_leg_drift.cpp LIBS optix_core)
+target_include_directories(test_leg_drift PRIVATE ${PROJECT_SOURCE_DIR}/bench)
 optix_add_test(test_sim_renderer SOURCES test_sim_renderer.cpp LIBS optix_sim)
 optix_add_test(test_sim_texture SOURCES test_sim_texture.cpp LIBS optix_sim)
 optix_add_test(test_sim_trajectory SOURCES test_sim_trajectory.cpp LIBS optix_sim)
@@ -48,6 +51,8 @@ optix_add_test(test_keyframe_map SOURCES test_keyframe_map.cpp LIBS optix)
 optix_add_test(test_frame_tracker SOURCES test_frame_tracker.cpp LIBS optix optix_sim)
 # Steady-state tracking allocates nothing (counting allocator; issue 8).
 optix_add_test(test_hot_path_alloc SOURCES test_hot_path_alloc.cpp LIBS optix optix_sim)
+# PrepareHalf (second thread) + TrackHalf equal Track bit for bit (issue 8 pipeline).
+optix_add_test(test_prepared_frame SOURCES test_prepared_frame.cpp LIBS optix optix_sim)
 optix_add_test(test_floor_scale_estimator SOURCES test_floor_scale_estimator.cpp LIBS optix)
 target_include_directories(test_floor_scale_estimator PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_keyframe_tilt SOURCES test_keyframe_tilt.cpp LIBS optix)
