@@ -7,7 +7,8 @@
 //     LoopCloser's per-frame Process on the tracker's output; per-stage milliseconds from TrackResult::timing;
 //   - pipelined on two threads: a rectify thread hands frames to a track thread (tracker + loop closer) through a
 //     ring of three buffers (offline: no frame is dropped, the rectify thread waits for a free buffer); optix:
-//     FrameTracker::RectifyHalf on the rectify thread, TrackHalf on the track thread.
+//     FrameTracker::PrepareHalf on the rectify thread (half-resolution rectification and the photometric pyramid
+//     on it), TrackHalf on the track thread (bit-identical to Track).
 // Frame-to-pose latency is remap + track (single thread: the processing time of the frame; pipelined: from the
 // start of its remap to its pose, queueing included). frames/s counts remap + track, not the loop closer, whose
 // time is listed separately. "CPU" columns use the thread CPU clock, which a loaded machine does not inflate.
@@ -238,6 +239,9 @@ struct RunStats {
   std::vector<double> loop_ms, latency_ms;
   // Single thread: thread CPU ms of remap + track per frame, by kind of frame.
   std::vector<double> cpu_direct_ms, cpu_features_ms, cpu_switch_ms;
+  // Pipelined: thread CPU ms per frame of the rectify stage (optix: PrepareHalf; thesis: Rectify) and of the track
+  // stage's tracker call on direct frames (loop closer excluded).
+  std::vector<double> cpu_stage1_ms, cpu_stage2_direct_ms;
   int frames = 0, direct = 0, lost = 0, keyframes = 0;
   double wall_s = 0.0, cpu_s = 0.0;  // remap + track only (single thread); whole run (pipelined)
   double final_error_mm = 0.0;
@@ -265,7 +269,19 @@ struct Consumer {
   // raw: the frame the image came from (optix mode: image is its half-resolution rectification, TrackHalf); null:
   // image is the full-resolution rectification (TrackRectified).
   void Track(const cv::Mat& image, const cv::Mat* raw, TimestampNs t_ns, RunStats* stats) {
+    const double c0 = ThreadCpuSeconds();
     const TrackResult r = raw ? tracker.TrackHalf(*raw, image, t_ns) : tracker.TrackRectified(image, t_ns);
+    if (r.timing.path == TrackPath::kDirect) stats->cpu_stage2_direct_ms.push_back(1e3 * (ThreadCpuSeconds() - c0));
+    Record(r, t_ns, stats);
+  }
+  // Optix pipelined: frame prepared by FrameTracker::PrepareHalf on the rectify thread.
+  void Track(FrameTracker::PreparedFrame* frame, const cv::Mat& raw, TimestampNs t_ns, RunStats* stats) {
+    const double c0 = ThreadCpuSeconds();
+    const TrackResult r = tracker.TrackHalf(raw, frame, t_ns);
+    if (r.timing.path == TrackPath::kDirect) stats->cpu_stage2_direct_ms.push_back(1e3 * (ThreadCpuSeconds() - c0));
+    Record(r, t_ns, stats);
+  }
+  void Record(const TrackResult& r, TimestampNs t_ns, RunStats* stats) {
     stats->detect += r.timing.detect_ms;
     stats->match += r.timing.match_ms;
     stats->fit += r.timing.fit_ms;
@@ -349,10 +365,12 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
   const int n = static_cast<int>(seq.frames.size());
   const auto t_start = std::chrono::steady_clock::now();
   double producer_cpu = 0.0;
-  // Optix mode: the rectify thread rectifies straight into half resolution (FrameTracker::RectifyHalf), the track
-  // thread runs TrackHalf (full resolution only for feature-path frames); thesis: Rectify, TrackRectified.
+  // Optix mode: the rectify thread rectifies straight into half resolution and builds the frame's photometric
+  // pyramid on it (FrameTracker::PrepareHalf), the track thread runs TrackHalf on it (full resolution only for
+  // feature-path frames); thesis: Rectify, TrackRectified.
   const bool half = mode == TrackerMode::kOptix;
-  cv::Mat scratch;
+  std::vector<FrameTracker::PreparedFrame> prepared(kSlots);
+  std::vector<double> stage1_ms;  // written by the producer, read after join
   std::thread producer([&] {
     const double c0 = ThreadCpuSeconds();
     for (int k = 0; k < n; ++k) {
@@ -361,12 +379,15 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
         changed.wait(lock, [&] { return produced - consumed < static_cast<std::size_t>(kSlots); });
       }
       started[static_cast<std::size_t>(k)] = std::chrono::steady_clock::now();
+      const double s0 = ThreadCpuSeconds();
       cv::Mat* slot = &slots[static_cast<std::size_t>(k % kSlots)];
       if (half) {
-        consumer.tracker.RectifyHalf(seq.frames[static_cast<std::size_t>(k)], slot, &scratch);
+        consumer.tracker.PrepareHalf(seq.frames[static_cast<std::size_t>(k)],
+                                     &prepared[static_cast<std::size_t>(k % kSlots)]);
       } else {
         consumer.tracker.Rectify(seq.frames[static_cast<std::size_t>(k)], slot);
       }
+      stage1_ms.push_back(1e3 * (ThreadCpuSeconds() - s0));
       {
         std::lock_guard<std::mutex> lock(mutex);
         ++produced;
@@ -381,8 +402,13 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
       std::unique_lock<std::mutex> lock(mutex);
       changed.wait(lock, [&] { return produced > static_cast<std::size_t>(k); });
     }
-    consumer.Track(slots[static_cast<std::size_t>(k % kSlots)], half ? &seq.frames[static_cast<std::size_t>(k)] : nullptr,
-                   seq.t_ns[static_cast<std::size_t>(k)], &stats);
+    if (half) {
+      consumer.Track(&prepared[static_cast<std::size_t>(k % kSlots)], seq.frames[static_cast<std::size_t>(k)],
+                     seq.t_ns[static_cast<std::size_t>(k)], &stats);
+    } else {
+      consumer.Track(slots[static_cast<std::size_t>(k % kSlots)], nullptr, seq.t_ns[static_cast<std::size_t>(k)],
+                     &stats);
+    }
     stats.latency_ms.push_back(1e3 * Seconds(started[static_cast<std::size_t>(k)], std::chrono::steady_clock::now()));
     {
       std::lock_guard<std::mutex> lock(mutex);
@@ -392,6 +418,7 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
   }
   const double consumer_cpu = ThreadCpuSeconds() - c0;
   producer.join();
+  stats.cpu_stage1_ms = stage1_ms;
   stats.wall_s = Seconds(t_start, std::chrono::steady_clock::now());
   stats.cpu_s = std::max(producer_cpu, consumer_cpu);  // the busier stage bounds the throughput
   stats.final_error_mm = consumer.FinalErrorMm(seq);
@@ -518,6 +545,27 @@ int main(int argc, char** argv) {
     if (direct > 0.0 && sw > 0.0) std::snprintf(ratio, sizeof(ratio), "%.1fx", sw / direct);
     std::printf("| %s | %s | %s | %s | %s | %s |\n", row.size.c_str(), TrackerModeName(row.mode),
                 cell(s.cpu_direct_ms).c_str(), cell(s.cpu_features_ms).c_str(), cell(s.cpu_switch_ms).c_str(), ratio);
+  }
+  std::printf("\nPipelined split, thread CPU per frame: rectify stage (optix: FrameTracker::PrepareHalf, the half-"
+              "resolution rectification and the photometric pyramid; thesis: Rectify) over all frames, and the track "
+              "stage's tracker call on direct frames (loop closer excluded); median / max ms, and the direct-frame "
+              "rate the slower stage allows (frames/s, CPU).\n\n");
+  std::printf("| size | mode | rectify stage n, median / max ms | track stage direct n, median / max ms | direct "
+              "frames/s 2 threads CPU |\n");
+  std::printf("|---|---|---:|---:|---:|\n");
+  for (const Row& row : rows) {
+    const RunStats& p = row.pipelined;
+    auto cell = [](const std::vector<double>& v) {
+      char b[64];
+      if (v.empty()) return std::string("0");
+      std::snprintf(b, sizeof(b), "%zu, %.2f / %.2f", v.size(), Percentile(v, 0.5), Percentile(v, 1.0));
+      return std::string(b);
+    };
+    const double slower = std::max(Percentile(p.cpu_stage1_ms, 0.5), Percentile(p.cpu_stage2_direct_ms, 0.5));
+    char rate[32] = "-";
+    if (slower > 0.0 && !p.cpu_stage2_direct_ms.empty()) std::snprintf(rate, sizeof(rate), "%.1f", 1e3 / slower);
+    std::printf("| %s | %s | %s | %s | %s |\n", row.size.c_str(), TrackerModeName(row.mode),
+                cell(p.cpu_stage1_ms).c_str(), cell(p.cpu_stage2_direct_ms).c_str(), rate);
   }
   return 0;
 }

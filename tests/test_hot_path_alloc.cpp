@@ -262,3 +262,60 @@ TEST_CASE("Steady-state direct frames through Track (half-resolution rectificati
   CHECK(max_allocations == min_allocations);
   cv::setNumThreads(-1);
 }
+
+TEST_CASE("Steady-state direct frames through PrepareHalf + TrackHalf: the track stage allocates nothing",
+          "[hot_path][alloc]") {
+  // The two-thread pipeline's stages (FrameTracker::PrepareHalf on the rectify thread, TrackHalf on the track
+  // thread), here on one thread so the counter sees each stage alone: the track stage takes the prepared pyramid
+  // over (buffers swapped) and allocates nothing; the prepare stage only in cv::remap (constant).
+  cv::setNumThreads(1);
+  const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
+  FrameTrackerOptions options;
+  options.feature_check_interval = 0;
+  FrameTracker tracker(calib, options);
+  sim::TextureOptions texture_options;
+  texture_options.kind = sim::TextureKind::kTerrazzo;
+  texture_options.seed = 4;
+  const auto texture = sim::MakeFloorTexture(texture_options);
+  sim::RenderOptions render;
+  render.max_time_samples = 1;
+  render.supersampling = 1;
+  const SE2 step(0.4, 1.5, DegToRad(0.1));
+  constexpr int kWarmup = 8, kCounted = 18, kSlots = 3;
+  std::vector<cv::Mat> frames;
+  SE2 T_world_cam(100.0, -50.0, 0.4);
+  for (int k = 0; k < kWarmup + kCounted; ++k) {
+    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
+    T_world_cam = T_world_cam * step;
+  }
+  std::vector<FrameTracker::PreparedFrame> slots(kSlots);
+  auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
+  for (int k = 0; k < kWarmup; ++k) {
+    FrameTracker::PreparedFrame* slot = &slots[static_cast<std::size_t>(k % kSlots)];
+    tracker.PrepareHalf(frames[static_cast<std::size_t>(k)], slot);
+    REQUIRE(tracker.TrackHalf(frames[static_cast<std::size_t>(k)], slot, t_ns(k)).status != TrackStatus::kLost);
+  }
+  long track_allocations = 0, max_prepare = 0, min_prepare = 1 << 30;
+  int direct = 0;
+  for (int k = kWarmup; k < kWarmup + kCounted; ++k) {
+    FrameTracker::PreparedFrame* slot = &slots[static_cast<std::size_t>(k % kSlots)];
+    const long prepare = CountAllocations([&] { tracker.PrepareHalf(frames[static_cast<std::size_t>(k)], slot); });
+    max_prepare = std::max(max_prepare, prepare);
+    min_prepare = std::min(min_prepare, prepare);
+    TrackPath path = TrackPath::kNone;
+    TrackStatus status = TrackStatus::kLost;
+    track_allocations += CountAllocations([&] {
+      const TrackResult r = tracker.TrackHalf(frames[static_cast<std::size_t>(k)], slot, t_ns(k));
+      path = r.timing.path;
+      status = r.status;
+    });
+    INFO("frame " << k << ": " << TrackPathName(path) << " " << TrackStatusName(status));
+    CHECK(status == TrackStatus::kOk);
+    if (path == TrackPath::kDirect) ++direct;
+  }
+  CHECK(direct == kCounted);
+  CHECK(track_allocations == 0);
+  CHECK(max_prepare <= 6);
+  CHECK(max_prepare == min_prepare);
+  cv::setNumThreads(-1);
+}

@@ -384,7 +384,36 @@ void FrameTracker::RectifyHalf(const cv::Mat& raw_grey, cv::Mat* half, cv::Mat* 
   impl_->rectifier->RectifyHalf(raw_grey, half, scratch);
 }
 
+struct FrameTracker::PreparedFrame::Impl {
+  cv::Mat half, scratch;
+  detail::PhotometricAligner::PreparedFrame pyramid;
+};
+
+FrameTracker::PreparedFrame::PreparedFrame() : impl_(std::make_unique<Impl>()) {}
+FrameTracker::PreparedFrame::~PreparedFrame() = default;
+FrameTracker::PreparedFrame::PreparedFrame(PreparedFrame&&) noexcept = default;
+FrameTracker::PreparedFrame& FrameTracker::PreparedFrame::operator=(PreparedFrame&&) noexcept = default;
+const cv::Mat& FrameTracker::PreparedFrame::half() const { return impl_->half; }
+
+void FrameTracker::PrepareHalf(const cv::Mat& raw_grey, PreparedFrame* frame) const {
+  const Impl& s = *impl_;
+  if (!s.rectifier) throw std::logic_error("FrameTracker::PrepareHalf: optix mode only");
+  PreparedFrame::Impl& f = *frame->impl_;
+  s.rectifier->RectifyHalf(raw_grey, &f.half, &f.scratch);
+  if (s.options.photometric_refinement) s.aligner.PrepareFrameLevel1(f.half, s.photometric_mask, &f.pyramid);
+}
+
+TrackResult FrameTracker::TrackHalf(const cv::Mat& raw_grey, PreparedFrame* frame, TimestampNs t_ns) {
+  if (!impl_->rectifier) throw std::logic_error("FrameTracker::TrackHalf: optix mode only");
+  return TrackHalfFrame(raw_grey, frame->impl_->half, frame, t_ns);
+}
+
 TrackResult FrameTracker::TrackHalf(const cv::Mat& raw_grey, const cv::Mat& half, TimestampNs t_ns) {
+  return TrackHalfFrame(raw_grey, half, nullptr, t_ns);
+}
+
+TrackResult FrameTracker::TrackHalfFrame(const cv::Mat& raw_grey, const cv::Mat& half, PreparedFrame* prepared,
+                                         TimestampNs t_ns) {
   Impl& s = *impl_;
   if (!s.rectifier) throw std::logic_error("FrameTracker::TrackHalf: optix mode only");
   const Rectifier& r = *s.rectifier;
@@ -397,7 +426,13 @@ TrackResult FrameTracker::TrackHalf(const cv::Mat& raw_grey, const cv::Mat& half
   // Rectified straight into half resolution, the direct path's pyramid level 1 (a direct frame never needs more);
   // the full-resolution image only when the frame goes on to the feature path (Impl::FullResolution). Every frame
   // is prepared so, keyframes included: template and frame levels come from the same operator.
-  if (s.options.photometric_refinement) s.aligner.PrepareFrameLevel1(half, s.photometric_mask);
+  if (s.options.photometric_refinement) {
+    if (prepared != nullptr) {
+      s.aligner.AdoptFrame(&prepared->impl_->pyramid);  // built by PrepareHalf (on another thread)
+    } else {
+      s.aligner.PrepareFrameLevel1(half, s.photometric_mask);
+    }
+  }
   const double prepare_ms = total.ms();
   s.half_raw = s.options.photometric_refinement ? &raw_grey : nullptr;
   s.half_frame = &half;

@@ -281,6 +281,33 @@ class FrameTracker {
   void RectifyHalf(const cv::Mat& raw_grey, cv::Mat* half, cv::Mat* scratch) const;
   TrackResult TrackHalf(const cv::Mat& raw_grey, const cv::Mat& half, TimestampNs t_ns);
 
+  /// A frame's tracking-independent work for a two-thread pipeline (issue 8): the half-resolution rectification
+  /// and the photometric pyramid built on it (levels 2.., local mean). Reused frame to frame (no allocation once
+  /// sized); one per pipeline slot.
+  class PreparedFrame {
+   public:
+    PreparedFrame();
+    ~PreparedFrame();
+    PreparedFrame(PreparedFrame&&) noexcept;
+    PreparedFrame& operator=(PreparedFrame&&) noexcept;
+    /// The half-resolution rectified frame (Rectifier::RectifyHalf), valid after PrepareHalf.
+    const cv::Mat& half() const;
+
+   private:
+    friend class FrameTracker;
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+  };
+  /// Optix mode (else std::logic_error): the first stage, RectifyHalf plus the frame's photometric pyramid into
+  /// *frame. It only reads the tracker's maps and mask geometry (fixed at construction), so it may run on another
+  /// thread while this tracker tracks an earlier frame. TrackHalf(raw_grey, frame, t_ns) then tracks it (the
+  /// pyramid is taken over, not rebuilt; *frame gets the previous frame's buffers back): the same results, bit for
+  /// bit, as TrackHalf(raw_grey, frame->half(), t_ns) and as Track(raw_grey, t_ns). raw_grey as for TrackHalf.
+  /// OpenCV threading: the rectification's cv::remap uses OpenCV's thread pool unless cv::setNumThreads(1); a
+  /// two-thread pipeline already occupies two cores with its own threads and should set it (bench_speed does).
+  void PrepareHalf(const cv::Mat& raw_grey, PreparedFrame* frame) const;
+  TrackResult TrackHalf(const cv::Mat& raw_grey, PreparedFrame* frame, TimestampNs t_ns);
+
   /// Forgets the keyframe, the motion prior and the online floor estimates; the next frame starts afresh.
   void Reset();
 
@@ -305,6 +332,9 @@ class FrameTracker {
   const CameraCalibration& calibration() const;
 
  private:
+  // TrackHalf on half, with the pyramid from prepared (PrepareHalf) or built here (prepared null).
+  TrackResult TrackHalfFrame(const cv::Mat& raw_grey, const cv::Mat& half, PreparedFrame* prepared,
+                             TimestampNs t_ns);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -213,9 +213,14 @@ void PhotometricAligner::BuildImage(const cv::Mat& rectified, Image* image) {
 }
 
 void PhotometricAligner::BuildFromLevel1(Image* image) {
+  BuildFromLevel1(image, &pyramid_row_, &box_tmp_, &levels_sample_);
+}
+
+void PhotometricAligner::BuildFromLevel1(Image* image, std::vector<std::uint16_t>* row, cv::Mat* box_tmp,
+                                         std::vector<float>* levels_sample) const {
   for (int l = 2; l < kLevels; ++l) {
     if (l > std::max(levels_used_, kNormLevel)) break;
-    PyrDown8U(image->level[l - 1], &image->level[l], &pyramid_row_);
+    PyrDown8U(image->level[l - 1], &image->level[l], row);
   }
   image->has_smooth0 = false;
   if (options_.normalization_radius_px <= 0) return;
@@ -228,9 +233,12 @@ void PhotometricAligner::BuildFromLevel1(Image* image) {
     float* out = image->masked.ptr<float>(v);
     for (int u = 0; u < small.cols; ++u) out[u] = in[u] * m[u];
   }
-  BoxFilter(image->masked, r, &box_tmp_, &image->norm_tmp);
-  BoxFilter(image->norm_tmp, r, &box_tmp_, &image->local);
-  levels_sample_.clear();
+  BoxFilter(image->masked, r, box_tmp, &image->norm_tmp);
+  BoxFilter(image->norm_tmp, r, box_tmp, &image->local);
+  // At most a quarter of the level's pixels (+1) are sampled (the capacity PrepareGeometry reserves).
+  const std::size_t max_samples = static_cast<std::size_t>(geometry_.norm_den.total() / 4 + 1);
+  if (levels_sample->capacity() < max_samples) levels_sample->reserve(max_samples);
+  levels_sample->clear();
   const cv::Mat& mask = geometry_.mask[kNormLevel];
   for (int v = 0; v < image->local.rows; ++v) {
     float* pl = image->local.ptr<float>(v);
@@ -238,15 +246,15 @@ void PhotometricAligner::BuildFromLevel1(Image* image) {
     const unsigned char* pm = mask.ptr<unsigned char>(v);
     for (int u = 0; u < image->local.cols; ++u) {
       pl[u] = pd[u] > 0.05f ? pl[u] / pd[u] : 0.0f;
-      if (pm[u] && (u % 2) == 0 && (v % 2) == 0 && levels_sample_.size() < levels_sample_.capacity())
-        levels_sample_.push_back(pl[u]);
+      if (pm[u] && (u % 2) == 0 && (v % 2) == 0 && levels_sample->size() < max_samples)
+        levels_sample->push_back(pl[u]);
     }
   }
   float bright = std::numeric_limits<float>::max();
-  if (!levels_sample_.empty()) {
-    std::nth_element(levels_sample_.begin(), levels_sample_.begin() + levels_sample_.size() / 2,
-                     levels_sample_.end());
-    bright = 1.35f * levels_sample_[levels_sample_.size() / 2];
+  if (!levels_sample->empty()) {
+    std::nth_element(levels_sample->begin(), levels_sample->begin() + levels_sample->size() / 2,
+                     levels_sample->end());
+    bright = 1.35f * (*levels_sample)[levels_sample->size() / 2];
   }
   for (int v = 0; v < image->local.rows; ++v) {
     float* pl = image->local.ptr<float>(v);
@@ -482,6 +490,26 @@ void PhotometricAligner::PrepareFrameLevel1(const cv::Mat& level1, const cv::Mat
   cur_.level[0] = cv::Mat();
   level1.copyTo(cur_.level[1]);
   BuildFromLevel1(&cur_);
+}
+
+void PhotometricAligner::PrepareFrameLevel1(const cv::Mat& level1, const cv::Mat& valid_mask,
+                                            PreparedFrame* frame) const {
+  if (geometry_.source != valid_mask.data || geometry_.size != valid_mask.size())
+    throw std::logic_error("PhotometricAligner::PrepareFrameLevel1: geometry of this mask not prepared");
+  if (level1.type() != CV_8UC1 || level1.size() != LevelSize(valid_mask.size(), 1))
+    throw std::invalid_argument("PhotometricAligner::PrepareFrameLevel1: level 1 must be 8-bit of half the mask size");
+  frame->image.level[0] = cv::Mat();
+  level1.copyTo(frame->image.level[1]);
+  BuildFromLevel1(&frame->image, &frame->row, &frame->box_tmp, &frame->levels_sample);
+  frame->ready = true;
+}
+
+void PhotometricAligner::AdoptFrame(PreparedFrame* frame) {
+  if (!frame->ready) throw std::logic_error("PhotometricAligner::AdoptFrame: no prepared frame");
+  std::swap(cur_, frame->image);
+  cur_.level[0] = cv::Mat();
+  cur_.has_smooth0 = false;
+  frame->ready = false;
 }
 
 bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilon_px, Eigen::Matrix3d* H_io,

@@ -110,6 +110,14 @@ class PhotometricAligner {
   /// A tracker that uses it must prepare every frame so (keyframes included): template and frame levels then come
   /// from the same operator.
   void PrepareFrameLevel1(const cv::Mat& level1, const cv::Mat& valid_mask);
+  /// PrepareFrameLevel1 in two stages for a pipeline on two threads (issue 8): the frame-only work (level 1
+  /// copied, levels 2.., the local mean) into *frame, const and with frame's own scratch, so it may run on another
+  /// thread while this aligner aligns an earlier frame (the geometry of valid_mask must be prepared already:
+  /// PrepareMask, and valid_mask the same buffer); then AdoptFrame makes it the current frame (buffers swapped,
+  /// no copy: *frame holds the previous frame's buffers for reuse). Bit-identical to PrepareFrameLevel1.
+  struct PreparedFrame;
+  void PrepareFrameLevel1(const cv::Mat& level1, const cv::Mat& valid_mask, PreparedFrame* frame) const;
+  void AdoptFrame(PreparedFrame* frame);
   /// Level 0 (the full-resolution rectified image) of the frame prepared by PrepareFrameLevel1; it must stay alive
   /// and unchanged until the last Align on it.
   void SetFrameLevel0(const cv::Mat& cur_rectified) {
@@ -176,6 +184,8 @@ class PhotometricAligner {
   void PrepareGeometry(const cv::Mat& valid_mask);
   void BuildImage(const cv::Mat& rectified, Image* image);
   void BuildFromLevel1(Image* image);  // levels 2.. and the local mean from level 1
+  void BuildFromLevel1(Image* image, std::vector<std::uint16_t>* row, cv::Mat* box_tmp,
+                       std::vector<float>* levels_sample) const;  // the same with the caller's scratch
   void EnsureSmooth0(Image* image);
   double LocalMean(const Image& image, double u0, double v0) const;
   void BuildTemplate();  // all levels from key_
@@ -206,6 +216,14 @@ class PhotometricAligner {
   int ExcludedIndex(int i) const {
     return excluded_shift_ > 0 ? (i + (1 << (excluded_shift_ - 1))) >> excluded_shift_ : i;
   }
+};
+
+struct PhotometricAligner::PreparedFrame {
+  Image image;
+  std::vector<std::uint16_t> row;
+  cv::Mat box_tmp;
+  std::vector<float> levels_sample;
+  bool ready = false;  ///< holds a prepared frame not yet adopted
 };
 
 }  // namespace optix::detail
