@@ -1,5 +1,6 @@
 // Joint keyframe / frame tilt fit at a keyframe switch (liboptix/src/detail/keyframe_tilt.hpp).
 #include "detail/keyframe_tilt.hpp"
+#include "optix/frame_tracker.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -8,11 +9,14 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
+#include <vector>
 
 using optix::detail::FitPlanarMotion;
 using optix::detail::FitPlanarMotionJointTilt;
 using optix::detail::HomographyGrid;
 using optix::detail::JointTiltFit;
+using optix::detail::JointTiltPrior;
 using optix::detail::KeyframeTiltChain;
 using optix::detail::PlanarMotion;
 using optix::detail::SampleHomographyGrid;
@@ -38,6 +42,17 @@ PlanarMotion Motion(double theta_deg, double sigma, double tx, double ty, double
   return m;
 }
 
+// Prior of the joint fit: w_key ~ N(key, sigma^2 I); the relative tilt free (change_sigma = inf), held (0) or
+// under a transition prior.
+JointTiltPrior Prior(const Eigen::Vector2d& key, double sigma, double change_sigma = HUGE_VAL, double decay = 1.0) {
+  JointTiltPrior prior;
+  prior.key_rad = key;
+  prior.key_cov = sigma * sigma * Eigen::Matrix2d::Identity();
+  prior.change_sigma_rad = change_sigma;
+  prior.decay = decay;
+  return prior;
+}
+
 }  // namespace
 
 TEST_CASE("Joint tilt fit recovers the absolute keyframe and frame tilts from a keyframe step", "[keyframe_tilt]") {
@@ -56,7 +71,7 @@ TEST_CASE("Joint tilt fit recovers the absolute keyframe and frame tilts from a 
     init.tilt_cur_rad.setZero();
     // Broad prior at the calibrated mount: the data decide.
     const JointTiltFit fit =
-        FitPlanarMotionJointTilt(H, Eigen::Vector2d::Zero(), 1.0 * kDeg, init, kHalfExtent, kFocalPx, 0.05, true, true);
+        FitPlanarMotionJointTilt(H, Prior(Eigen::Vector2d::Zero(), 1.0 * kDeg), init, kHalfExtent, kFocalPx, 0.05, true);
     REQUIRE(fit.success);
     CHECK((fit.tilt_key_rad - tilt_key).norm() < 0.002 * kDeg);
     CHECK((fit.motion.tilt_cur_rad - truth.tilt_cur_rad).norm() < 0.002 * kDeg);
@@ -80,7 +95,7 @@ TEST_CASE("A wrong keyframe tilt biases the fixed-tilt fit's scale, the joint fi
       FitPlanarMotion(H, Eigen::Vector2d::Zero(), init, kHalfExtent, kFocalPx, true, true);
   CHECK(std::abs(fixed.sigma - 1.0) > 5e-4);  // the bias this fit exists to remove (|t| |e| ~ 1e-3)
   const JointTiltFit joint =
-      FitPlanarMotionJointTilt(H, Eigen::Vector2d::Zero(), 0.15 * kDeg, init, kHalfExtent, kFocalPx, 0.05, true, true);
+      FitPlanarMotionJointTilt(H, Prior(Eigen::Vector2d::Zero(), 0.15 * kDeg), init, kHalfExtent, kFocalPx, 0.05, true);
   REQUIRE(joint.success);
   // At least 90 % of the bias removed (the tilt prior, 0.15 deg, pulls against data from the overlap only).
   CHECK(std::abs(joint.motion.sigma - 1.0) < 0.1 * std::abs(fixed.sigma - 1.0));
@@ -122,7 +137,7 @@ TEST_CASE("With the relative tilt held, the joint fit finds the common absolute 
   init.tilt_cur_rad.setZero();
   init.sigma = 1.0;
   const JointTiltFit fit =
-      FitPlanarMotionJointTilt(H, Eigen::Vector2d::Zero(), 0.15 * kDeg, init, kHalfExtent, kFocalPx, 0.05, true, false);
+      FitPlanarMotionJointTilt(H, Prior(Eigen::Vector2d::Zero(), 0.15 * kDeg, 0.0), init, kHalfExtent, kFocalPx, 0.05, true);
   REQUIRE(fit.success);
   CHECK((fit.tilt_key_rad - tilt).norm() < 0.004 * kDeg);
   CHECK((fit.motion.tilt_cur_rad - fit.tilt_key_rad).norm() < 1e-12);
@@ -135,23 +150,174 @@ TEST_CASE("Without a step the keyframe tilt stays at its prior", "[keyframe_tilt
   const PlanarMotion truth = Motion(8.0, 1.0, 0.0, 0.0, 0.1, 0.0);
   const Eigen::Vector2d tilt_key = Eigen::Vector2d(0.1, 0.0) * kDeg;
   const Eigen::Vector2d prior = Eigen::Vector2d(0.05, 0.02) * kDeg;
-  const JointTiltFit fit = FitPlanarMotionJointTilt(ModelHomography(truth, tilt_key), prior, 0.01 * kDeg, truth,
-                                                    kHalfExtent, kFocalPx, 0.05, true, true);
+  const JointTiltFit fit = FitPlanarMotionJointTilt(ModelHomography(truth, tilt_key), Prior(prior, 0.01 * kDeg), truth,
+                                                    kHalfExtent, kFocalPx, 0.05, true);
   REQUIRE(fit.success);
   CHECK((fit.tilt_key_rad - prior).norm() < 0.005 * kDeg);
   CHECK(fit.tilt_key_sigma_rad > 0.5 * 0.01 * kDeg);
 }
 
-TEST_CASE("Keyframe tilt chain fuses each keyframe with the wobble prior", "[keyframe_tilt]") {
-  KeyframeTiltChain chain(0.15 * kDeg);
+TEST_CASE("Keyframe tilt chain: process noise grows the sigma with travel, the mean reverts to the mount",
+          "[keyframe_tilt]") {
+  const double wobble = 0.15 * kDeg, walk = 0.5 * kDeg / std::sqrt(1000.0);  // the FrameTrackerOptions defaults
+  KeyframeTiltChain chain(wobble, walk);
   CHECK(chain.tilt_rad().norm() == 0.0);
-  CHECK(chain.sigma_rad() == Approx(0.15 * kDeg));
-  // A precise measurement is barely pulled; an imprecise one is pulled halfway at equal sigma.
-  chain.Next(Eigen::Vector2d(0.1, -0.1) * kDeg, 0.005 * kDeg);
-  CHECK(chain.tilt_rad().x() == Approx(0.1 * kDeg).epsilon(0.002));
-  CHECK(chain.sigma_rad() < 0.005 * kDeg);
-  chain.Next(Eigen::Vector2d(0.1, -0.1) * kDeg, 0.15 * kDeg);
-  CHECK(chain.tilt_rad().x() == Approx(0.05 * kDeg));
+  CHECK(chain.sigma_rad() == Approx(wobble));
+  CHECK(chain.length_mm() == Approx(2.0 * wobble * wobble / (walk * walk)));
+  // From the stationary spread the prediction stays there, whatever the travel.
+  chain.Predict(80.0);
+  CHECK(chain.sigma_rad() == Approx(wobble));
+  // A precise keyframe tilt: its sigma grows like a random walk over short travel, toward the wobble beyond L.
+  const Eigen::Vector2d tilt = Eigen::Vector2d(0.1, -0.05) * kDeg;
+  const double s0 = 0.002 * kDeg;
+  double last = s0;
+  for (const double travel : {1.0, 10.0, 80.0, 300.0, 3000.0}) {
+    chain.Update(tilt, s0 * s0 * Eigen::Matrix2d::Identity());
+    CHECK(chain.sigma_rad() == Approx(s0));
+    chain.Predict(travel);
+    CHECK(chain.sigma_rad() > last);
+    CHECK(chain.sigma_rad() <= wobble * (1.0 + 1e-12));
+    if (travel <= 1.0) CHECK(chain.sigma_rad() == Approx(std::sqrt(s0 * s0 + walk * walk * travel)).epsilon(0.02));
+    CHECK(chain.tilt_rad().x() == Approx(tilt.x() * std::exp(-travel / chain.length_mm())));
+    last = chain.sigma_rad();
+  }
+  CHECK(last == Approx(wobble).epsilon(1e-6));
+  CHECK(chain.ChangeSigma(0.0) == 0.0);
+  CHECK(chain.ChangeSigma(80.0) == Approx(wobble * std::sqrt(1.0 - std::exp(-160.0 / chain.length_mm()))));
   chain.Reset();
   CHECK(chain.tilt_rad().norm() == 0.0);
+  CHECK(chain.sigma_rad() == Approx(wobble));
+}
+
+namespace {
+
+// A chain of keyframe switches along a straight path (80 mm steps, a keyframe step of 0.35 view units), the true
+// tilt at each keyframe from `truth(s)`. Each switch's homography carries noise of ~0.05 px at the grid points and
+// ~1e-4 rad on the perspective row (the relative tilt's noise in the tracker). adaptive: the tracker's switch
+// (data-only fit -> walk rate, fit under the transition prior, chain update); otherwise the relative tilt enters
+// the chain from the data alone (the behaviour before the process noise). Returns the chain's error at each
+// switch (rad, norm).
+template <typename Truth>
+std::vector<double> RunChain(const Truth& truth, bool adaptive, unsigned seed) {
+  const double wobble = 0.15 * kDeg, walk = 0.5 * kDeg / std::sqrt(1000.0);
+  const double step_mm = 80.0, step = 0.35;
+  KeyframeTiltChain chain(wobble, walk);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> affine(0.0, 0.05 / kFocalPx), projective(0.0, 1e-4);
+  std::vector<double> errors;
+  for (int k = 0; k < 25; ++k) {
+    const Eigen::Vector2d w_key = truth(k * step_mm), w_cur = truth((k + 1) * step_mm);
+    PlanarMotion m = Motion(0.0, 1.0, 0.0, step, 0.0, 0.0);
+    m.tilt_cur_rad = w_cur;
+    Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 3; ++c) E(r, c) = affine(rng);
+    E(2, 0) = projective(rng);
+    E(2, 1) = projective(rng);
+    const Eigen::Matrix3d H = (Eigen::Matrix3d::Identity() + E) * ModelHomography(m, w_key);
+    PlanarMotion init = m;
+    init.tilt_cur_rad = chain.tilt_rad();
+    if (adaptive) {
+      const JointTiltFit data_only =
+          FitPlanarMotionJointTilt(H, chain.PriorFor(step_mm, true), init, kHalfExtent, kFocalPx, 0.05, true);
+      REQUIRE(data_only.success);
+      chain.AddInnovation(data_only, step_mm);
+    }
+    const JointTiltFit fit =
+        FitPlanarMotionJointTilt(H, chain.PriorFor(step_mm, !adaptive), init, kHalfExtent, kFocalPx, 0.05, true);
+    REQUIRE(fit.success);
+    chain.Update(fit.motion.tilt_cur_rad, fit.tilt_cur_cov);
+    errors.push_back((chain.tilt_rad() - w_cur).norm());
+  }
+  return errors;
+}
+
+double RmsOfLast(const std::vector<double>& v, std::size_t n) {
+  double sum = 0.0;
+  for (std::size_t i = v.size() - n; i < v.size(); ++i) sum += v[i] * v[i];
+  return std::sqrt(sum / static_cast<double>(n));
+}
+
+}  // namespace
+
+TEST_CASE("On a floor that does not wobble the keyframe tilt chain stays near zero", "[keyframe_tilt]") {
+  // The relative tilt's noise must not accumulate: with the data alone it random-walks (bounded only by the weak
+  // absolute-tilt term), with the measured walk rate (~0 here) the prior holds it.
+  const auto flat = [](double) { return Eigen::Vector2d::Zero().eval(); };
+  double sum_adaptive = 0.0, sum_raw = 0.0;
+  for (unsigned seed = 1; seed <= 8; ++seed) {
+    sum_adaptive += std::pow(RmsOfLast(RunChain(flat, true, seed), 15), 2);
+    sum_raw += std::pow(RmsOfLast(RunChain(flat, false, seed), 15), 2);
+  }
+  const double rms_adaptive = std::sqrt(sum_adaptive / 8), rms_raw = std::sqrt(sum_raw / 8);
+  CAPTURE(rms_adaptive, rms_raw);
+  CHECK(rms_adaptive < 0.6 * rms_raw);  // measured 1.1e-4 against 2.3e-4
+  CHECK(rms_adaptive < 1.5e-4);
+}
+
+TEST_CASE("On a wobbling floor the keyframe tilt chain follows the wobble", "[keyframe_tilt]") {
+  // +-0.15 deg about each axis, wavelength 350 mm (out of phase): the walk rate measured from the innovations
+  // keeps the relative tilt free, so the chain tracks as well as from the data alone.
+  const auto wobble = [](double s) {
+    const double k = 2.0 * 3.14159265358979323846 / 350.0;
+    return Eigen::Vector2d(0.15 * kDeg * std::sin(k * s + 0.3), 0.15 * kDeg * std::cos(k * s - 0.7));
+  };
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    const std::vector<double> adaptive = RunChain(wobble, true, seed), raw = RunChain(wobble, false, seed);
+    CAPTURE(seed, RmsOfLast(adaptive, 20), RmsOfLast(raw, 20));
+    CHECK(RmsOfLast(adaptive, 20) < 3e-4);  // 0.017 deg, against 2.6e-3 rad of wobble
+    CHECK(RmsOfLast(adaptive, 20) < 1.5 * RmsOfLast(raw, 20));
+  }
+}
+
+TEST_CASE("A floor that starts to wobble after a flat stretch is followed at once", "[keyframe_tilt]") {
+  // 1 m flat (the measured walk rate goes to ~0), then +-0.15 deg at 350 mm: the first wobbling switch's
+  // innovation frees the relative tilt again (the rate is updated before that switch's fit).
+  const auto truth = [](double s) {
+    const double k = 2.0 * 3.14159265358979323846 / 350.0, u = std::max(s - 1000.0, 0.0);
+    return Eigen::Vector2d(0.15 * kDeg * std::sin(k * u), 0.15 * kDeg * (1.0 - std::cos(k * u)));
+  };
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    const std::vector<double> errors = RunChain(truth, true, seed);  // switch k ends at (k + 1) * 80 mm
+    CAPTURE(seed);
+    // The synthetic homography noise gives ~4e-4 rad per switch here (the tracker's ~1e-4). A frozen chain would
+    // be off by the wobble itself (up to 5e-3 rad) from switch 12 on (it ends at 1040 mm).
+    for (std::size_t k = 0; k < errors.size(); ++k) {
+      const double truth_norm = truth(80.0 * static_cast<double>(k + 1)).norm();
+      CAPTURE(k, errors[k], truth_norm);
+      if (k < 12) CHECK(errors[k] < 4e-4);
+      if (k >= 12 && k <= 14) CHECK(errors[k] < 0.8 * truth_norm);  // the onset: partly followed at once
+      if (k > 14) CHECK(errors[k] < 6e-4);
+    }
+  }
+}
+
+TEST_CASE("The walk rate comes from the innovations' excess over their noise", "[keyframe_tilt]") {
+  const double wobble = 0.15 * kDeg, walk = 0.5 * kDeg / std::sqrt(1000.0);
+  KeyframeTiltChain chain(wobble, walk);
+  CHECK(chain.walk_rad_per_sqrt_mm() == Approx(walk));  // nominal until measured
+  JointTiltFit fit;
+  fit.tilt_relative_cov = 1e-8 * Eigen::Matrix2d::Identity();  // 1e-4 rad of measurement noise per axis
+  // Innovations of the size of their noise: no walk.
+  fit.tilt_relative_rad = Eigen::Vector2d(1e-4, -1e-4);
+  for (int k = 0; k < 5; ++k) chain.AddInnovation(fit, 80.0);
+  CHECK(chain.walk_rad_per_sqrt_mm() < 1e-3 * walk);
+  CHECK(chain.ChangeSigma(80.0) < 1e-6);
+  // Changes of 2e-3 rad per axis over 80 mm: q^2 = (2e-3)^2 / 80 once the quiet stretch is forgotten.
+  fit.tilt_relative_rad = Eigen::Vector2d(2e-3, 2e-3);
+  chain.AddInnovation(fit, 80.0);
+  CHECK(chain.ChangeSigma(80.0) > 3e-4);  // one switch already frees the relative tilt (noise 1e-4)
+  for (int k = 0; k < 40; ++k) chain.AddInnovation(fit, 80.0);
+  CHECK(chain.walk_rad_per_sqrt_mm() == Approx(std::sqrt((4e-6 - 1e-8) / 80.0)).epsilon(0.01));
+  chain.Reset();
+  CHECK(chain.walk_rad_per_sqrt_mm() == Approx(walk));
+}
+
+TEST_CASE("FrameTrackerOptions validates the tilt walk", "[keyframe_tilt]") {
+  optix::FrameTrackerOptions options;
+  std::string error;
+  CHECK(options.IsValid(&error));
+  options.tilt_walk_deg_per_sqrt_m = 0.0;
+  CHECK_FALSE(options.IsValid(&error));
+  CHECK(error.find("tilt_walk_deg_per_sqrt_m") != std::string::npos);
 }

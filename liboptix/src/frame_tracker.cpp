@@ -84,6 +84,7 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (!finite_positive(max_floor_distance_change_mm)) return fail("max_floor_distance_change_mm must be > 0");
   if (!finite_positive(max_tilt_change_deg)) return fail("max_tilt_change_deg must be > 0");
   if (!finite_positive(tilt_wobble_deg)) return fail("tilt_wobble_deg must be > 0");
+  if (!finite_positive(tilt_walk_deg_per_sqrt_m)) return fail("tilt_walk_deg_per_sqrt_m must be > 0");
   if (!finite_positive(homography_noise_px)) return fail("homography_noise_px must be > 0");
   if (min_inliers < 3) return fail("min_inliers must be >= 3");
   if (ok_inliers < min_inliers) return fail("ok_inliers must be >= min_inliers");
@@ -341,7 +342,8 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
   floor_scale_options.mean_window_mm = options.floor_mean_window_mm;
   floor_scale_options.max_change_mm = options.max_floor_distance_change_mm;
   s.floor_scale = detail::FloorScaleEstimator(floor_scale_options);
-  s.tilt_chain = detail::KeyframeTiltChain(DegToRad(options.tilt_wobble_deg));
+  s.tilt_chain = detail::KeyframeTiltChain(DegToRad(options.tilt_wobble_deg),
+                                           DegToRad(options.tilt_walk_deg_per_sqrt_m) / std::sqrt(1000.0));
   s.ResetState();
 }
 
@@ -869,7 +871,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     const bool trackable = result.num_features >= 2 * options.min_inliers;
     if (trackable && lost_frames >= 2) {
       // Re-acquire: the keyframe is out of reach; restart from this frame, holding the pose.
-      tilt_chain.Next(prev_tilt_rad, tilt_chain.sigma_rad());
+      tilt_chain.Predict(T_key_prev.translation_mm().norm());  // no tilt fit: the travel known up to the loss
       MakeKeyframe(rectified, floor_scale.AddKeyframe(prev_floor_distance_mm, 0.0),
                    options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : prev_tilt_rad);
       prev_t_ns = t_ns;
@@ -1007,16 +1009,25 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   //    ~0.01 deg per pair, would move its yaw by ~0.003 deg), so a wrong tilt biases one keyframe, not the chain.
   const bool switching =
       Overlap(T_key_cur) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
-  double cur_tilt_sigma_rad = tilt_chain.sigma_rad();
+  const double key_travel_mm = T_key_cur.translation_mm().norm();
+  std::optional<detail::JointTiltFit> tilt_fit;  // accepted joint fit (its posterior feeds the tilt chain)
   if (switching && options.estimate_keyframe_tilt && refined_H_key_cur) {
+    // The relative tilt from the data alone: its excess over its noise measures how fast the floor wobbles here
+    // (the walk's rate, KeyframeTiltChain::AddInnovation), which sets the prior of the fit below.
+    const detail::JointTiltFit data_only = detail::FitPlanarMotionJointTilt(
+        *refined_H_key_cur, tilt_chain.PriorFor(key_travel_mm, /*data_only=*/true), refined_motion, half_extent,
+        focal_px, options.homography_noise_px, options.estimate_floor_distance);
+    if (data_only.success && data_only.motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg))
+      tilt_chain.AddInnovation(data_only, key_travel_mm);
     const detail::JointTiltFit joint = detail::FitPlanarMotionJointTilt(
-        *refined_H_key_cur, key_tilt_rad, tilt_chain.sigma_rad(), refined_motion, half_extent, focal_px,
-        options.homography_noise_px, options.estimate_floor_distance, /*estimate_relative_tilt=*/true);
+        *refined_H_key_cur, tilt_chain.PriorFor(key_travel_mm), refined_motion, half_extent, focal_px,
+        options.homography_noise_px, options.estimate_floor_distance);
     // The relative tilt w_cur - w_key is fitted even with estimate_tilt off: the wobble changes over a keyframe
     // step (~1e-3 rad at 0.15 deg wobble), and holding it at zero made w_cur = w_key, so the chained prior on
     // w_key (its sigma shrinking every switch) froze the tilt estimate while the true tilt moved on; the frozen
     // error then biased the yaw of every switch frame (~t . e / 2), 0.2 deg over 1750 mm straight. Its noise
-    // (~1e-4 rad, perspective row) enters only the next keyframe's tilt, not this frame's motion.
+    // (~1e-4 rad, perspective row) enters only the next keyframe's tilt, not this frame's motion, weighed
+    // against the wobble change expected over the step (tilt_walk_deg_per_sqrt_m, keyframe_tilt.hpp).
     const SE2 T_joint = detail::PlanarMotionToFloor(joint.motion, key_floor_distance_mm);
     const double d_mm = joint.motion.sigma * key_floor_distance_mm;
     const bool plausible = joint.success &&
@@ -1026,7 +1037,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     if (plausible) {
       cur_floor_distance_mm = d_mm;
       cur_tilt_rad = joint.motion.tilt_cur_rad;
-      cur_tilt_sigma_rad = joint.tilt_cur_sigma_rad;
+      tilt_fit = joint;
     }
   }
 
@@ -1045,7 +1056,11 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   if (switching) {
     // Floor distance: the chain re-referenced to the calibration as the mean (floor_scale_estimator.hpp). Tilt:
     // this frame's, pulled toward the calibrated mount (keyframe_tilt.hpp; else by floor_estimate_leak).
-    tilt_chain.Next(cur_tilt_rad, cur_tilt_sigma_rad);
+    if (tilt_fit) {
+      tilt_chain.Update(tilt_fit->motion.tilt_cur_rad, tilt_fit->tilt_cur_cov);
+    } else {
+      tilt_chain.Predict(key_travel_mm);  // no tilt fit: the wobble's transition alone
+    }
     const double leak = options.floor_estimate_leak;
     MakeKeyframe(rectified, floor_scale.AddKeyframe(cur_floor_distance_mm, T_key_cur.translation_mm().norm()),
                  options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : Eigen::Vector2d((1.0 - leak) * cur_tilt_rad));

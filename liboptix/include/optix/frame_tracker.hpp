@@ -160,12 +160,25 @@ struct FrameTrackerOptions {
   /// previous switch. A wrong keyframe tilt e biases each keyframe's scale and yaw by about |t| |e| (t: the
   /// keyframe step in view widths); the same term (an anisotropic/shear part of the homography, not a
   /// similarity) makes the absolute tilt observable. The new frame's tilt is fitted here whatever estimate_tilt
-  /// says (the wobble changes over a keyframe step); it seeds only the next keyframe, not this frame's motion.
+  /// says (the wobble changes over a keyframe step, tilt_walk_deg_per_sqrt_m); it seeds only the next keyframe,
+  /// not this frame's motion.
   /// See liboptix/src/detail/keyframe_tilt.hpp.
   bool estimate_keyframe_tilt = true;
   /// Spread (1 sigma, per axis) of the true camera tilt about the calibrated mount: the prior of the first
-  /// keyframe's tilt and the pull of every new keyframe's tilt toward the calibration, deg; > 0.
+  /// keyframe's tilt and the spread the keyframe tilt chain reverts to, deg; > 0. +-0.15 deg of wobble as the base
+  /// rolls is normal.
   double tilt_wobble_deg = 0.15;
+  /// How fast the wobble changes with travel, nominal: a random walk of the tilt per sqrt(metre) travelled,
+  /// deg / sqrt(m) (1 sigma per axis; over s metres the tilt changes by about tilt_walk_deg_per_sqrt_m * sqrt(s)
+  /// while that is well under tilt_wobble_deg, reverting to the mount beyond). The walk is the process noise of the
+  /// keyframe tilt chain and sets the prior sigma of the new frame's tilt relative to the keyframe's in the joint
+  /// fit (the wobble change expected over the step), so the relative tilt's noise (~1e-4 rad per switch) is weighed
+  /// against it instead of being chained raw. This value is used until the first switch; from then on the rate is
+  /// measured from the relative tilts the switches see beyond their noise (over the last ~700 mm): ~0 on a floor
+  /// that does not wobble (the relative tilt is held near zero), the floor's own rate where it does. Default: a
+  /// +-0.15 deg wobble with a wavelength of 300-400 mm changes by about its amplitude over a quarter wavelength
+  /// (~90 mm): 0.15 deg / sqrt(0.09 m) = 0.5; > 0. See liboptix/src/detail/keyframe_tilt.hpp.
+  double tilt_walk_deg_per_sqrt_m = 0.5;
   /// Noise of the refined keyframe-frame homography at each point of a 5x5 grid over the view, px; > 0: weighs
   /// the homography against the tilt prior in the joint fit (larger: the prior counts more).
   double homography_noise_px = 0.05;
