@@ -12,7 +12,9 @@
 //                  points; a path without rests is one leg): |error of the estimated relative motion over the leg|
 //                  / the leg's length. The thesis's Fig. 51 measure applied per one-way excursion: it neither lets
 //                  errors cancel when the base comes back (final error) nor divides a bounded offset near the start
-//                  by a short distance (envelope). "-" without a leg >= 50 mm
+//                  by a short distance (envelope). Legs under 200 mm are left out (bench/leg_drift.hpp kMinLegMm:
+//                  a bounded offset such as the wobble's ~0.5 mm view shift would be over 0.25 % of them); "-"
+//                  without one
 //   max mm         largest translation error anywhere along the path
 //   revisit mm     largest open-loop error at returns to a saved point (within 1 mm of it, relative to the pose
 //                  estimated when saving): what the thesis's repositioning tasks (Figs. 53-56) would see without
@@ -365,7 +367,7 @@ double LegWaveBoundPct(const std::vector<Eigen::Vector2d>& cam_path_mm, const st
   }
   double worst = 0.0;
   for (const Leg& leg : legs)
-    if (leg.length_mm >= 50.0)
+    if (leg.length_mm >= bench::kMinLegMm)
       worst = std::max(worst, 100.0 * (err[static_cast<std::size_t>(leg.end)] - err[static_cast<std::size_t>(leg.begin)]).norm() /
                                   leg.length_mm);
   return worst;

@@ -14,7 +14,12 @@ namespace optix::bench {
 
 // One-way legs of the truth path: the motions between two rests (frames whose truth pose equals the previous
 // frame's: the dwells at the saved points, the straight path's stops and the rotation's turning point). A path
-// without rests is one leg. Legs shorter than 50 mm with less than 5 deg of rotation are left out.
+// without rests is one leg. Legs shorter than kMinLegMm with less than 5 deg of rotation are left out.
+// Shortest leg whose translation drift is measured: a drift measure divides by the distance, and a bounded error that
+// does not grow with it (the +-0.15 deg wobble shifts the view of a camera 170 mm up by up to ~0.5 mm) would be
+// over 0.25 % of a shorter leg. The same threshold for every tracker.
+constexpr double kMinLegMm = 200.0;
+
 struct Leg {
   int begin = 0, end = 0;  // frames (begin: last rest frame before the motion, end: first rest frame after)
   double length_mm = 0.0, rotation_deg = 0.0;
@@ -39,7 +44,7 @@ inline std::vector<Leg> OneWayLegs(const std::vector<TrajectorySample>& truth) {
         leg.length_mm += d.translation_mm().norm();
         leg.rotation_deg += std::abs(RadToDeg(d.yaw_rad()));
       }
-      if (leg.length_mm >= 50.0 || leg.rotation_deg >= 5.0) legs.push_back(leg);
+      if (leg.length_mm >= kMinLegMm || leg.rotation_deg >= 5.0) legs.push_back(leg);
     }
     begin = k;
   }
@@ -63,7 +68,7 @@ inline LegDrift WorstLegDrift(const std::vector<Leg>& legs, const std::vector<Tr
     const auto a = static_cast<std::size_t>(leg.begin), b = static_cast<std::size_t>(leg.end);
     const SE2 rel_truth = truth[a].T_world_base.inverse() * truth[b].T_world_base;
     const SE2 rel_est = estimate[a].T_world_base.inverse() * estimate[b].T_world_base;
-    if (leg.length_mm >= 50.0) {
+    if (leg.length_mm >= kMinLegMm) {
       const double pct = 100.0 * (rel_est.translation_mm() - rel_truth.translation_mm()).norm() / leg.length_mm;
       if (!(out.translation_pct >= pct)) out.translation_pct = pct;
     }

@@ -94,6 +94,13 @@ TEST_CASE("Leg rotation drift is the yaw error over the leg's rotation", "[leg_d
   CHECK(drift.rotation_pct == Approx(2.0).epsilon(1e-6));
 }
 
+TEST_CASE("Legs under kMinLegMm do not enter the translation drift", "[leg_drift]") {
+  const std::vector<TrajectorySample> truth = BackAndForth(100.0);
+  CHECK(OneWayLegs(truth).empty());  // 100 mm legs without rotation
+  const std::vector<TrajectorySample> longer = BackAndForth(kMinLegMm);
+  CHECK(OneWayLegs(longer).size() == 2);
+}
+
 TEST_CASE("A path at rest has no leg", "[leg_drift]") {
   std::vector<TrajectorySample> truth;
   for (std::int64_t k = 0; k < 5; ++k) truth.push_back(TrajectorySample{k, 0.0, SE2(1.0, 2.0, 0.1)});
