@@ -141,7 +141,13 @@ void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameF
       // FAST needs 3 px of context around each candidate.
       const cv::Rect context = (cell + cv::Size(6, 6) - cv::Point(3, 3)) & cv::Rect(0, 0, image.cols, image.rows);
       std::vector<cv::KeyPoint> candidates;
-      for (int threshold : {options_.fast_threshold, options_.min_fast_threshold}) {
+      // FAST with non-maximum suppression at threshold t keeps exactly the corners of threshold t0 < t whose
+      // score is >= t (a corner's suppressor scores higher, so it is there too): when a cell has per_cell corners
+      // at 4 x fast_threshold, the strongest per_cell of fast_threshold are among them. Textured floors give
+      // hundreds of corners per cell at fast_threshold, whose scoring and suppression were most of the extraction
+      // (1288x964 terrazzo: 57,000 corners, 16 of 20 ms); the higher threshold first keeps that to a few thousand.
+      const int high_threshold = std::min(255, 4 * options_.fast_threshold);
+      for (int threshold : {high_threshold, options_.fast_threshold, options_.min_fast_threshold}) {
         candidates.clear();
         std::vector<cv::KeyPoint> raw;
         cv::FAST(image(context), raw, threshold, true);

@@ -167,6 +167,70 @@ void BoxFilter(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
   }
 }
 
+// The per_block strongest-gradient candidates of one block, streamed in scan order. For per_block 1 or 2 they are
+// kept in two slots without storing the candidates (a running maximum; the pair: slot 0 the smaller kept, slot 1
+// the larger), which selects the same pixels in the same order, ties included, as the std::partial_sort with a
+// greater-g2 comparator it replaced (libstdc++'s heap select and sort_heap: a later candidate displaces the
+// smaller kept only when strictly greater); larger per_block values keep the candidate vector and partial_sort.
+class BlockSelection {
+ public:
+  BlockSelection(int per_block, std::vector<std::pair<float, cv::Point>>* candidates)
+      : per_block_(per_block), candidates_(candidates) {}
+  void Clear() {
+    n_ = 0;
+    if (per_block_ > 2) candidates_->clear();
+  }
+  void Add(float g2, cv::Point p) {
+    if (per_block_ > 2) {
+      candidates_->emplace_back(g2, p);
+    } else if (per_block_ == 1) {
+      if (n_ == 0 || g2 > g_[0]) Set(0, g2, p);
+    } else if (n_ == 0) {
+      Set(0, g2, p);
+    } else if (n_ == 1) {  // the two-element heap: the smaller in slot 0, an equal second candidate too
+      if (g2 > g_[0]) {
+        Set(1, g2, p);
+      } else {
+        Set(1, g_[0], p_[0]);
+        Set(0, g2, p);
+      }
+    } else if (g2 > g_[0]) {  // displaces the smaller kept
+      if (g_[1] > g2) {
+        Set(0, g2, p);
+      } else {
+        Set(0, g_[1], p_[1]);
+        Set(1, g2, p);
+      }
+    }
+    ++n_;
+  }
+  /// Number kept; Kept(k) in the order of the former partial_sort (largest first).
+  int Finish() {
+    if (per_block_ > 2) {
+      const int keep = std::min<int>(per_block_, static_cast<int>(candidates_->size()));
+      std::partial_sort(candidates_->begin(), candidates_->begin() + keep, candidates_->end(),
+                        [](const auto& a, const auto& b) { return a.first > b.first; });
+      return keep;
+    }
+    return std::min(per_block_, n_);
+  }
+  cv::Point Kept(int k) const {
+    if (per_block_ > 2) return (*candidates_)[static_cast<std::size_t>(k)].second;
+    return per_block_ == 2 && n_ >= 2 ? p_[1 - k] : p_[0];
+  }
+
+ private:
+  void Set(int slot, float g2, cv::Point p) {
+    g_[slot] = g2;
+    p_[slot] = p;
+  }
+  int per_block_;
+  std::vector<std::pair<float, cv::Point>>* candidates_;
+  int n_ = 0;
+  float g_[2] = {0.0f, 0.0f};
+  cv::Point p_[2];
+};
+
 }  // namespace
 
 void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
@@ -316,9 +380,10 @@ void PhotometricAligner::BuildDenseTemplate() {
   cv::compare(smooth, cv::Scalar(0.0), hot_, cv::CMP_LT);
   cv::bitwise_or(bad0_, hot_, bad0_);
   cv::dilate(bad0_, bad0_, cv::Mat());
+  BlockSelection selection(options_.pixels_per_block, &candidates_);
   for (int by = 1; by + 1 < key_rectified.rows; by += block) {
     for (int bx = 1; bx + 1 < key_rectified.cols; bx += block) {
-      candidates_.clear();
+      selection.Clear();
       const int y_end = std::min(by + block, key_rectified.rows - 1);
       const int x_end = std::min(bx + block, key_rectified.cols - 1);
       for (int v = by; v < y_end; ++v) {
@@ -331,14 +396,12 @@ void PhotometricAligner::BuildDenseTemplate() {
         for (int u = bx; u < x_end; ++u) {
           if (m[u] == 0 || bad[u] != 0 || (ex && ex[std::min(ExcludedIndex(u), excluded_.cols - 1)])) continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
-          if (g2 >= min_g2) candidates_.emplace_back(g2, cv::Point(u, v));
+          if (g2 >= min_g2) selection.Add(g2, cv::Point(u, v));
         }
       }
-      const int keep = std::min<int>(options_.pixels_per_block, static_cast<int>(candidates_.size()));
-      std::partial_sort(candidates_.begin(), candidates_.begin() + keep, candidates_.end(),
-                        [](const auto& a, const auto& b) { return a.first > b.first; });
+      const int keep = selection.Finish();
       for (int k = 0; k < keep; ++k) {
-        const cv::Point p = candidates_[k].second;
+        const cv::Point p = selection.Kept(k);
         const double xn = (p.x - center_px_.x()) / focal_px_, yn = (p.y - center_px_.y()) / focal_px_;
         // Gradient with respect to normalized coordinates.
         const double gu = gx0_.at<float>(p) * focal_px_, gv = gy0_.at<float>(p) * focal_px_;
@@ -400,6 +463,7 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
   t.y.reserve(most);
   t.value.reserve(most);
   t.jacobian.reserve(most);
+  BlockSelection selection(per_block, &candidates_);
   for (int by = 1; by + 1 < rows; by += block) {
     for (int bx = 1; bx + 1 < cols; bx += block) {
       const int y_end = std::min(by + block, rows - 1), x_end = std::min(bx + block, cols - 1);
@@ -407,7 +471,7 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
       const double block_mean = LocalMean(key_, scale * 0.5 * (bx + x_end - 1), scale * 0.5 * (by + y_end - 1));
       if (!(block_mean > 0.0)) continue;
       const float min_g2 = static_cast<float>(min_g * min_g * block_mean * block_mean / 1e4);
-      candidates_.clear();
+      selection.Clear();
       for (int v = by; v < y_end; ++v) {
         const unsigned char* m = mask.ptr<unsigned char>(v);
         const unsigned char* sat = saturated_.ptr<unsigned char>(v);
@@ -421,14 +485,12 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
               (ex && ex[std::min(ExcludedIndex(scale * u), excluded_.cols - 1)]))
             continue;
           const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
-          if (g2 >= min_g2) candidates_.emplace_back(g2, cv::Point(u, v));
+          if (g2 >= min_g2) selection.Add(g2, cv::Point(u, v));
         }
       }
-      const int keep = std::min<int>(per_block, static_cast<int>(candidates_.size()));
-      std::partial_sort(candidates_.begin(), candidates_.begin() + keep, candidates_.end(),
-                        [](const auto& a, const auto& b) { return a.first > b.first; });
+      const int keep = selection.Finish();
       for (int k = 0; k < keep; ++k) {
-        const cv::Point p = candidates_[k].second;
+        const cv::Point p = selection.Kept(k);
         const double u0 = scale * p.x, v0 = scale * p.y;
         const double mean = LocalMean(key_, u0, v0);
         if (!(mean > 0.0)) continue;
