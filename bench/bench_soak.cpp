@@ -126,7 +126,8 @@ int main(int argc, char** argv) {
   Window window, first_window, last_window;
   double first_rss = 0.0;
   long total_lost = 0, total_loops = 0, total_reloc = 0, failed_commands = 0;
-  double max_jump_mm = 0.0, max_fix_step_mm = 0.0;
+  double max_ok_error_mm = 0.0, max_degraded_error_mm = 0.0, max_fix_step_mm = 0.0;
+  long max_ok_error_frame = -1;
   SE2 previous;
   bool previous_ok = false;
   cv::Mat noise(calibration.image_height, calibration.image_width, CV_16S);
@@ -167,15 +168,22 @@ int main(int argc, char** argv) {
     if (result.status == TrackStatus::kDegraded) ++window.degraded;
     if (result.loop_closed) ++window.loops;
     if (result.relocalized) ++window.relocalized;
-    // Largest frame-to-frame pose change on tracked frames (the truth moves at most 1.6 mm per frame).
-    // Frames fixed against a stored view (loop_inliers > 0) are corrections, counted apart.
+    // Frame-to-frame motion against the truth's, split by status: an ok frame's step must be right (the safety
+    // rule), a degraded frame's may be a held or predicted pose. Frames fixed against a stored view (loop_inliers
+    // > 0) and frames of a relocalization, loop closure or graph update are corrections: their step is counted apart.
     if (result.status != TrackStatus::kLost && previous_ok && !result.relocalized && !result.loop_closed &&
         !result.graph_optimized && result.mode == LocalizationMode::kRelative) {
       const double step_mm = (result.T_world_base.translation_mm() - previous.translation_mm()).norm();
+      const SE2 true_step = TruePose(k - 1).inverse() * TruePose(k);
+      const SE2 step = previous.inverse() * result.T_world_base;
+      const double error_mm = (true_step.inverse() * step).translation_mm().norm();
       if (result.loop_inliers > 0) {
         max_fix_step_mm = std::max(max_fix_step_mm, step_mm);
+      } else if (result.status == TrackStatus::kOk) {
+        if (error_mm > max_ok_error_mm) max_ok_error_frame = k;
+        max_ok_error_mm = std::max(max_ok_error_mm, error_mm);
       } else {
-        max_jump_mm = std::max(max_jump_mm, step_mm);
+        max_degraded_error_mm = std::max(max_degraded_error_mm, error_mm);
       }
     }
     previous = result.T_world_base;
@@ -201,9 +209,10 @@ int main(int argc, char** argv) {
   };
   std::printf("start: %.1f MiB; end: %.1f MiB; per-frame mean %.3f ms in the first %ld frames, %.3f ms in the last "
               "%ld; lost frames %ld, loop closures %ld, relocalizations %ld, saved positions %zu, failed commands %ld, "
-              "largest relative step %.2f mm, largest step on a loop fix %.2f mm\n",
+              "largest step error against the truth on ok frames %.2f mm (frame %ld), on degraded frames %.2f mm, largest "
+              "step on a loop fix %.2f mm\n",
               first_rss, RssMiB(), mean(first_window.ms), first_window.frames, mean(last_window.ms), last_window.frames,
-              total_lost, total_loops, total_reloc, tracker.saved_positions().size(), failed_commands, max_jump_mm,
-              max_fix_step_mm);
+              total_lost, total_loops, total_reloc, tracker.saved_positions().size(), failed_commands, max_ok_error_mm,
+              max_ok_error_frame, max_degraded_error_mm, max_fix_step_mm);
   return 0;
 }

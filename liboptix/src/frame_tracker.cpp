@@ -82,6 +82,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (!(std::isfinite(floor_mean_window_mm) && floor_mean_window_mm >= 0.0))
     return fail("floor_mean_window_mm must be >= 0");
   if (!finite_positive(max_floor_distance_change_mm)) return fail("max_floor_distance_change_mm must be > 0");
+  if (!finite_positive(direct_max_floor_distance_step))
+    return fail("direct_max_floor_distance_step must be > 0");
   if (!finite_positive(max_tilt_change_deg)) return fail("max_tilt_change_deg must be > 0");
   if (!finite_positive(tilt_wobble_deg)) return fail("tilt_wobble_deg must be > 0");
   if (!finite_positive(tilt_walk_deg_per_sqrt_m)) return fail("tilt_walk_deg_per_sqrt_m must be > 0");
@@ -746,8 +748,10 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                                        options.estimate_floor_distance, options.estimate_tilt);
       T_direct = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
       const double d_mm = motion.sigma * key_floor_distance_mm;
-      const bool plausible = std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
-                             motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
+      const bool plausible =
+          std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
+          std::abs(d_mm - prev_floor_distance_mm) <= options.direct_max_floor_distance_step * prev_floor_distance_mm &&
+          motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
       // A result far from the prediction is a sudden jump (kidnapping, a violated prior): the feature path
       // measures it with its unguided fallback.
       const bool near_prior = difference_px(T_direct, predicted) * mm_per_px <= options.guided_search_radius_mm &&

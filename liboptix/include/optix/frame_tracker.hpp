@@ -189,6 +189,13 @@ struct FrameTrackerOptions {
   double floor_mean_window_mm = 3000.0;
   /// Largest accepted deviation of the online floor distance from the calibration, mm.
   double max_floor_distance_change_mm = 10.0;
+  /// Largest change of the floor distance from the previous frame that a frame measured by the direct path alone
+  /// may show, as a fraction of the floor distance. Rolling moves the camera by hundredths of a millimetre between
+  /// frames (a floor wave of +-1 mm over ~300 mm; a cable under a wheel over several frames), and the estimate's
+  /// noise is a few tenths of a percent at 160x120. A larger step means the alignment traded translation for scale:
+  /// content fixed in the image (a drape that appeared in the keyframe) pulled the fit. Such a frame goes on to the
+  /// feature path.
+  double direct_max_floor_distance_step = 0.015;
   /// Largest accepted deviation of the online tilt from the calibration, deg.
   double max_tilt_change_deg = 2.0;
 
