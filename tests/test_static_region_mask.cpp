@@ -14,6 +14,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <string>
 
 using namespace optix;
 
@@ -23,6 +24,8 @@ struct Run {
   double final_error_mm = 0.0, path_mm = 0.0;
   double sheet_covered = 0.0, floor_flagged = 0.0;  // shares of the sheet's / the floor's level-2 pixels flagged
   int lost = 0;
+  int degraded_late = 0;  // frames degraded by the warp check once the mask is in use (from frame 16 on)
+  std::string late_reason;
 };
 
 // 48 frames of a terrazzo floor under a camera moving 3 mm + 1 mm and 0.15 deg per frame, with a textured sheet
@@ -68,6 +71,10 @@ Run RunSheetSequence(bool mask_fixed_in_image) {
     }
     const TrackResult r = tracker.TrackRectified(rectified, 33333333LL * k);
     if (r.status == TrackStatus::kLost) ++run.lost;
+    if (k >= 16 && r.status == TrackStatus::kDegraded && r.reason.find("images disagree") != std::string::npos) {
+      ++run.degraded_late;
+      run.late_reason = r.reason;
+    }
     T_world_est = T_world_est * r.T_prev_cur;
   }
   run.path_mm = 47.0 * step.translation_mm().norm();
@@ -121,6 +128,10 @@ TEST_CASE("A textured sheet fixed in the image is masked and does not bias the t
   CHECK(on.sheet_covered > 0.90);
   CHECK(on.floor_flagged < 0.02);
   CHECK(on.lost == 0);
+  // Once the sheet is masked its blocks are left out of the warp check too (they do not follow the floor): the
+  // frames are not degraded by "images disagree through the fitted motion" (was 32 of 32).
+  INFO("frames degraded by the warp check from frame 16 on: " << on.degraded_late << " (last: " << on.late_reason << ")");
+  CHECK(on.degraded_late == 0);
   // Bound: 0.3 % of the path (issue 4's occluded target is 0.2 % on full-length sequences).
   CHECK(on.final_error_mm < 0.003 * on.path_mm);
 }

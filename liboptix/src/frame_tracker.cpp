@@ -187,6 +187,11 @@ struct FrameTracker::Impl {
   // pyramid level 2; static_valid: the valid view there (eroded by that level's smoothing support).
   detail::StaticRegionMask static_mask;
   cv::Mat static_valid;
+  // The warp check's valid masks without the fixed-in-image pixels (full resolution, level 1): a drape's blocks do
+  // not follow the floor, so they would fail a right warp. Taken from the mask at each keyframe switch (after the
+  // mask changed) and rebuilt on first use: fixed for a keyframe's life, so the check's keyframe side stays cached.
+  cv::Mat check_mask_full, check_mask_half;
+  bool mask_changed = false, check_full_stale = false, check_half_stale = false;
 
   Impl(const CameraCalibration& calib, const FrameTrackerOptions& opts)
       : calibration(calib), options(opts), camera(calib), extractor(opts.features),
@@ -219,14 +224,40 @@ struct FrameTracker::Impl {
     frames_since_features = 0;
     reference_zncc = 0.0;
     static_mask.Reset();
+    check_full_stale = check_half_stale = true;
   }
 
   // A tracked frame is offered to the fixed-in-image statistics (it becomes a sample once most of the view changed
   // since the last one; its pyramid level is in the aligner while frame_prepared).
   void UpdateStaticMask() {
     if (!options.mask_fixed_in_image || static_valid.empty() || !frame_prepared) return;
-    if (static_mask.Offer(aligner.frame_level(static_mask.level()), static_valid) && static_mask.active())
+    if (static_mask.Offer(aligner.frame_level(static_mask.level()), static_valid) && static_mask.active()) {
       aligner.SetExcludedRegion(static_mask.mask(), static_mask.level());
+      mask_changed = true;
+    }
+  }
+
+  // valid less the fixed-in-image pixels into *out (valid's size, 1/2^shift of the rectified view).
+  void MaskFixed(const cv::Mat& valid, int shift, cv::Mat* out) const {
+    const cv::Mat& fixed = static_mask.mask();
+    const int down = static_mask.level() - shift, half = down > 0 ? 1 << (down - 1) : 0;
+    out->create(valid.size(), CV_8UC1);
+    for (int v = 0; v < valid.rows; ++v) {
+      const unsigned char* in = valid.ptr<unsigned char>(v);
+      const unsigned char* f = fixed.ptr<unsigned char>(std::min((v + half) >> down, fixed.rows - 1));
+      unsigned char* o = out->ptr<unsigned char>(v);
+      for (int u = 0; u < valid.cols; ++u) o[u] = f[std::min((u + half) >> down, fixed.cols - 1)] ? 0 : in[u];
+    }
+  }
+  // The warp check's valid mask at full resolution (shift 0) or level 1 (shift 1).
+  const cv::Mat& CheckMask(int shift) {
+    const cv::Mat& valid = shift == 0 ? photometric_mask : half_mask;
+    if (!options.mask_fixed_in_image || !static_mask.active()) return valid;
+    bool& stale = shift == 0 ? check_full_stale : check_half_stale;
+    cv::Mat& out = shift == 0 ? check_mask_full : check_mask_half;
+    if (stale || out.size() != valid.size()) MaskFixed(valid, shift, &out);  // (no keyframe since activation: now)
+    stale = false;
+    return out;
   }
 
   detail::WarpAgreementRule WarpRule() const {
@@ -249,7 +280,7 @@ struct FrameTracker::Impl {
       o.min_shift_gradient *= 2.0;
       o.max_block_shift_px *= 0.5;
       o.outlier_shift_px *= 0.5;
-      detail::WarpAgreement a = detail::MeasureWarpAgreement(aligner.template_level(1), *half_frame, half_mask,
+      detail::WarpAgreement a = detail::MeasureWarpAgreement(aligner.template_level(1), *half_frame, CheckMask(1),
                                                              H_cur_key, 0.5 * principal_px, 0.5 * focal_px, o,
                                                              &check_workspace);
       a.shift_px *= 2.0;
@@ -260,7 +291,7 @@ struct FrameTracker::Impl {
       detail::SmoothForCheck(rectified, &check_buffer, &check_tmp);
       check_prepared = true;
     }
-    return detail::MeasureWarpAgreement(key_image, check_buffer, photometric_mask, H_cur_key, principal_px, focal_px,
+    return detail::MeasureWarpAgreement(key_image, check_buffer, CheckMask(0), H_cur_key, principal_px, focal_px,
                                         detail::WarpAgreementOptions{}, &check_workspace);
   }
 
@@ -593,6 +624,10 @@ void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_dis
     aligner.SetTemplate(rectified, photometric_mask, principal_px, focal_px);
   }
   frame_prepared = false;
+  if (mask_changed) {  // the warp check's masks follow the fixed-in-image mask from this keyframe on
+    check_full_stale = check_half_stale = true;
+    mask_changed = false;
+  }
   if (check_prepared) {
     std::swap(key_image, check_buffer);  // this frame, already smoothed for its warp check (the same operator)
     check_prepared = false;
