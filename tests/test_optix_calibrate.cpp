@@ -14,6 +14,7 @@
 #include <iterator>
 #include <string>
 #include <sys/wait.h>
+#include <unistd.h>
 
 using namespace optix;
 namespace fs = std::filesystem;
@@ -39,7 +40,8 @@ int RunToolCapture(const std::string& arguments, const fs::path& dir, std::strin
 }  // namespace
 
 TEST_CASE("optix-calibrate intrinsics then scale writes a usable calibration file", "[optix-calibrate]") {
-  const fs::path dir = fs::temp_directory_path() / "optix_calibrate_test";
+  // Per process: other builds may run this test on the same machine at the same time.
+  const fs::path dir = fs::temp_directory_path() / ("optix_calibrate_test_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
 

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <set>
 #include <thread>
+#include <unistd.h>
 
 using namespace optix;
 
@@ -58,7 +59,9 @@ const std::vector<Frame>& Frames() {
 }
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("optix_facade_" + name)).string();
+  // Per process: ctest -j runs this file's cases side by side, and other builds may test on the same machine.
+  return (std::filesystem::temp_directory_path() / ("optix_facade_" + std::to_string(::getpid()) + "_" + name))
+      .string();
 }
 
 }  // namespace
