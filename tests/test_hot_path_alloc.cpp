@@ -54,6 +54,29 @@ long CountAllocations(Fn&& fn) {
   return g_allocations.load();
 }
 
+constexpr int kWarmup = 8, kCounted = 18;
+
+// The steady-state sequence of the direct-frame cases: terrazzo under the 0.7 deg tilted test camera, 1.5 mm and
+// 0.1 deg a frame (45 mm/s at 30 fps), so kWarmup + kCounted frames stay well inside one keyframe (~80 mm).
+// supersampling 1 keeps the test fast; what is counted does not depend on it.
+std::vector<cv::Mat> RenderSteadyFrames(const optix::CameraCalibration& calib) {
+  optix::sim::TextureOptions texture_options;
+  texture_options.kind = optix::sim::TextureKind::kTerrazzo;
+  texture_options.seed = 4;
+  const auto texture = optix::sim::MakeFloorTexture(texture_options);
+  optix::sim::RenderOptions render;
+  render.max_time_samples = 1;
+  render.supersampling = 1;
+  const optix::SE2 step(0.4, 1.5, optix::DegToRad(0.1));
+  std::vector<cv::Mat> frames;
+  optix::SE2 T_world_cam(100.0, -50.0, 0.4);
+  for (int k = 0; k < kWarmup + kCounted; ++k) {
+    frames.push_back(optix::sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
+    T_world_cam = T_world_cam * step;
+  }
+  return frames;
+}
+
 }  // namespace
 
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(__SANITIZE_MEMORY__)
@@ -166,22 +189,7 @@ TEST_CASE("Steady-state direct frames of the optix tracker allocate nothing", "[
   FrameTrackerOptions options;
   options.feature_check_interval = 0;  // no periodic feature frame inside the counted span (see the file comment)
   FrameTracker tracker(calib, options);
-  sim::TextureOptions texture_options;
-  texture_options.kind = sim::TextureKind::kTerrazzo;
-  texture_options.seed = 4;
-  const auto texture = sim::MakeFloorTexture(texture_options);
-  sim::RenderOptions render;
-  render.max_time_samples = 1;
-  render.supersampling = 1;  // keeps the test fast; what is counted does not depend on it
-  // 1.5 mm and 0.1 deg a frame (45 mm/s at 30 fps): 26 frames stay well inside one keyframe (~80 mm).
-  const SE2 step(0.4, 1.5, DegToRad(0.1));
-  constexpr int kWarmup = 8, kCounted = 18;
-  std::vector<cv::Mat> frames;
-  SE2 T_world_cam(100.0, -50.0, 0.4);
-  for (int k = 0; k < kWarmup + kCounted; ++k) {
-    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
-    T_world_cam = T_world_cam * step;
-  }
+  const std::vector<cv::Mat> frames = RenderSteadyFrames(calib);
   cv::Mat rectified;
   auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
   for (int k = 0; k < kWarmup; ++k) {
@@ -222,21 +230,7 @@ TEST_CASE("Steady-state direct frames through Track (half-resolution rectificati
   FrameTrackerOptions options;
   options.feature_check_interval = 0;
   FrameTracker tracker(calib, options);
-  sim::TextureOptions texture_options;
-  texture_options.kind = sim::TextureKind::kTerrazzo;
-  texture_options.seed = 4;
-  const auto texture = sim::MakeFloorTexture(texture_options);
-  sim::RenderOptions render;
-  render.max_time_samples = 1;
-  render.supersampling = 1;
-  const SE2 step(0.4, 1.5, DegToRad(0.1));
-  constexpr int kWarmup = 8, kCounted = 18;
-  std::vector<cv::Mat> frames;
-  SE2 T_world_cam(100.0, -50.0, 0.4);
-  for (int k = 0; k < kWarmup + kCounted; ++k) {
-    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
-    T_world_cam = T_world_cam * step;
-  }
+  const std::vector<cv::Mat> frames = RenderSteadyFrames(calib);
   auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
   for (int k = 0; k < kWarmup; ++k)
     REQUIRE(tracker.Track(frames[static_cast<std::size_t>(k)], t_ns(k)).status != TrackStatus::kLost);
@@ -273,21 +267,8 @@ TEST_CASE("Steady-state direct frames through PrepareHalf + TrackHalf: the track
   FrameTrackerOptions options;
   options.feature_check_interval = 0;
   FrameTracker tracker(calib, options);
-  sim::TextureOptions texture_options;
-  texture_options.kind = sim::TextureKind::kTerrazzo;
-  texture_options.seed = 4;
-  const auto texture = sim::MakeFloorTexture(texture_options);
-  sim::RenderOptions render;
-  render.max_time_samples = 1;
-  render.supersampling = 1;
-  const SE2 step(0.4, 1.5, DegToRad(0.1));
-  constexpr int kWarmup = 8, kCounted = 18, kSlots = 3;
-  std::vector<cv::Mat> frames;
-  SE2 T_world_cam(100.0, -50.0, 0.4);
-  for (int k = 0; k < kWarmup + kCounted; ++k) {
-    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 10 + k));
-    T_world_cam = T_world_cam * step;
-  }
+  constexpr int kSlots = 3;
+  const std::vector<cv::Mat> frames = RenderSteadyFrames(calib);
   std::vector<FrameTracker::PreparedFrame> slots(kSlots);
   auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
   for (int k = 0; k < kWarmup; ++k) {
