@@ -288,11 +288,12 @@ bool ParsePatternSpec(const std::string& spec, sim::TrajectoryKind* kind, double
 struct WaveBound {
   double estimator_pct = 0.0, fixed_pct = 0.0;
 };
-WaveBound FloorWaveBound(const std::vector<Eigen::Vector2d>& cam_path_mm, const std::vector<double>& height_mm,
-                         const std::vector<int>& keyframes, double d_cal_mm, double window_mm, double path_mm) {
-  WaveBound bound;
-  if (keyframes.empty() || !(path_mm > 0.0)) return bound;
-  Eigen::Vector2d err_est = Eigen::Vector2d::Zero(), err_fix = Eigen::Vector2d::Zero();
+// The ideal tracker's scale error at each keyframe, d_est / d_true - 1 (see above; fixed_distance: d_est = d_cal).
+std::vector<double> KeyframeScaleErrors(const std::vector<Eigen::Vector2d>& cam_path_mm,
+                                        const std::vector<double>& height_mm, const std::vector<int>& keyframes,
+                                        double d_cal_mm, double window_mm, bool fixed_distance) {
+  std::vector<double> scale_error;
+  if (keyframes.empty()) return scale_error;
   double chain = 0.0, previous_chain = 0.0, sum = 0.0, weight = 0.0, offset = std::log(d_cal_mm);
   const double log_d0 = std::log(d_cal_mm - height_mm[static_cast<std::size_t>(keyframes[0])]);
   for (std::size_t i = 0; i < keyframes.size(); ++i) {
@@ -310,11 +311,27 @@ WaveBound FloorWaveBound(const std::vector<Eigen::Vector2d>& cam_path_mm, const 
         offset = std::log(d_cal_mm) - sum / weight;
       }
     }
-    const double d_est = i == 0 ? d_cal_mm : std::clamp(std::exp(chain + offset), d_cal_mm - 10.0, d_cal_mm + 10.0);
+    const double d_est = i == 0 || fixed_distance
+                             ? d_cal_mm
+                             : std::clamp(std::exp(chain + offset), d_cal_mm - 10.0, d_cal_mm + 10.0);
+    scale_error.push_back(d_est / d_true - 1.0);
+  }
+  return scale_error;
+}
+
+WaveBound FloorWaveBound(const std::vector<Eigen::Vector2d>& cam_path_mm, const std::vector<double>& height_mm,
+                         const std::vector<int>& keyframes, double d_cal_mm, double window_mm, double path_mm) {
+  WaveBound bound;
+  if (keyframes.empty() || !(path_mm > 0.0)) return bound;
+  const std::vector<double> est = KeyframeScaleErrors(cam_path_mm, height_mm, keyframes, d_cal_mm, window_mm, false);
+  const std::vector<double> fix = KeyframeScaleErrors(cam_path_mm, height_mm, keyframes, d_cal_mm, window_mm, true);
+  Eigen::Vector2d err_est = Eigen::Vector2d::Zero(), err_fix = Eigen::Vector2d::Zero();
+  for (std::size_t i = 0; i < keyframes.size(); ++i) {
+    const std::size_t k = static_cast<std::size_t>(keyframes[i]);
     const std::size_t next = i + 1 < keyframes.size() ? static_cast<std::size_t>(keyframes[i + 1]) : cam_path_mm.size() - 1;
     const Eigen::Vector2d step = cam_path_mm[next] - cam_path_mm[k];
-    err_est += step * (d_est / d_true - 1.0);
-    err_fix += step * (d_cal_mm / d_true - 1.0);
+    err_est += step * est[i];
+    err_fix += step * fix[i];
   }
   bound.estimator_pct = 100.0 * err_est.norm() / path_mm;
   bound.fixed_pct = 100.0 * err_fix.norm() / path_mm;
@@ -338,32 +355,16 @@ double LegWaveBoundPct(const std::vector<Eigen::Vector2d>& cam_path_mm, const st
                        const std::vector<int>& keyframes, double d_cal_mm, double window_mm,
                        const std::vector<Leg>& legs, bool fixed_distance) {
   if (keyframes.empty() || legs.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const std::vector<double> scale_error =
+      KeyframeScaleErrors(cam_path_mm, height_mm, keyframes, d_cal_mm, window_mm, fixed_distance);
   std::vector<Eigen::Vector2d> err(cam_path_mm.size(), Eigen::Vector2d::Zero());
-  double chain = 0.0, previous_chain = 0.0, sum = 0.0, weight = 0.0, offset = std::log(d_cal_mm);
-  const double log_d0 = std::log(d_cal_mm - height_mm[static_cast<std::size_t>(keyframes[0])]);
   Eigen::Vector2d at_key = Eigen::Vector2d::Zero();
   for (std::size_t i = 0; i < keyframes.size(); ++i) {
     const std::size_t k = static_cast<std::size_t>(keyframes[i]);
-    const double d_true = d_cal_mm - height_mm[k];
-    if (i > 0) {
-      const std::size_t prev = static_cast<std::size_t>(keyframes[i - 1]);
-      previous_chain = chain;
-      chain = std::log(d_true) - log_d0;
-      const double s_mm = (cam_path_mm[k] - cam_path_mm[prev]).norm();
-      if (window_mm > 0.0 && s_mm > 0.0) {
-        const double keep = std::exp(-s_mm / window_mm);
-        sum = keep * sum + s_mm * 0.5 * (previous_chain + chain);
-        weight = keep * weight + s_mm;
-        offset = std::log(d_cal_mm) - sum / weight;
-      }
-    }
-    const double d_est = i == 0 || fixed_distance
-                             ? d_cal_mm
-                             : std::clamp(std::exp(chain + offset), d_cal_mm - 10.0, d_cal_mm + 10.0);
     at_key = err[k];
     const std::size_t next = i + 1 < keyframes.size() ? static_cast<std::size_t>(keyframes[i + 1]) : cam_path_mm.size();
-    for (std::size_t j = k; j < next; ++j) err[j] = at_key + (cam_path_mm[j] - cam_path_mm[k]) * (d_est / d_true - 1.0);
-    if (next < cam_path_mm.size()) err[next] = at_key + (cam_path_mm[next] - cam_path_mm[k]) * (d_est / d_true - 1.0);
+    for (std::size_t j = k; j < next; ++j) err[j] = at_key + (cam_path_mm[j] - cam_path_mm[k]) * scale_error[i];
+    if (next < cam_path_mm.size()) err[next] = at_key + (cam_path_mm[next] - cam_path_mm[k]) * scale_error[i];
   }
   double worst = 0.0;
   for (const Leg& leg : legs)
