@@ -150,6 +150,14 @@ double Percentile(std::vector<double> values, double q) {
   return values[i];
 }
 
+// A table cell "n, median / max" of per-frame times (ms), "0" when there are none.
+std::string CountMedianMax(const std::vector<double>& v) {
+  if (v.empty()) return "0";
+  char b[64];
+  std::snprintf(b, sizeof(b), "%zu, %.2f / %.2f", v.size(), Percentile(v, 0.5), Percentile(v, 1.0));
+  return b;
+}
+
 struct Sequence {
   CameraCalibration calibration;
   std::vector<cv::Mat> frames;
@@ -534,17 +542,11 @@ int main(int argc, char** argv) {
   std::printf("|---|---|---:|---:|---:|---:|\n");
   for (const Row& row : rows) {
     const RunStats& s = row.single;
-    auto cell = [](const std::vector<double>& v) {
-      char b[64];
-      if (v.empty()) return std::string("0");
-      std::snprintf(b, sizeof(b), "%zu, %.2f / %.2f", v.size(), Percentile(v, 0.5), Percentile(v, 1.0));
-      return std::string(b);
-    };
     const double direct = Percentile(s.cpu_direct_ms, 0.5), sw = Percentile(s.cpu_switch_ms, 0.5);
     char ratio[32] = "";
     if (direct > 0.0 && sw > 0.0) std::snprintf(ratio, sizeof(ratio), "%.1fx", sw / direct);
     std::printf("| %s | %s | %s | %s | %s | %s |\n", row.size.c_str(), TrackerModeName(row.mode),
-                cell(s.cpu_direct_ms).c_str(), cell(s.cpu_features_ms).c_str(), cell(s.cpu_switch_ms).c_str(), ratio);
+                CountMedianMax(s.cpu_direct_ms).c_str(), CountMedianMax(s.cpu_features_ms).c_str(), CountMedianMax(s.cpu_switch_ms).c_str(), ratio);
   }
   std::printf("\nPipelined split, thread CPU per frame: rectify stage (optix: FrameTracker::PrepareHalf, the half-"
               "resolution rectification and the photometric pyramid; thesis: Rectify) over all frames, and the track "
@@ -555,17 +557,11 @@ int main(int argc, char** argv) {
   std::printf("|---|---|---:|---:|---:|\n");
   for (const Row& row : rows) {
     const RunStats& p = row.pipelined;
-    auto cell = [](const std::vector<double>& v) {
-      char b[64];
-      if (v.empty()) return std::string("0");
-      std::snprintf(b, sizeof(b), "%zu, %.2f / %.2f", v.size(), Percentile(v, 0.5), Percentile(v, 1.0));
-      return std::string(b);
-    };
     const double slower = std::max(Percentile(p.cpu_stage1_ms, 0.5), Percentile(p.cpu_stage2_direct_ms, 0.5));
     char rate[32] = "-";
     if (slower > 0.0 && !p.cpu_stage2_direct_ms.empty()) std::snprintf(rate, sizeof(rate), "%.1f", 1e3 / slower);
     std::printf("| %s | %s | %s | %s | %s |\n", row.size.c_str(), TrackerModeName(row.mode),
-                cell(p.cpu_stage1_ms).c_str(), cell(p.cpu_stage2_direct_ms).c_str(), rate);
+                CountMedianMax(p.cpu_stage1_ms).c_str(), CountMedianMax(p.cpu_stage2_direct_ms).c_str(), rate);
   }
   return 0;
 }
