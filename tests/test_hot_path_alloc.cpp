@@ -77,6 +77,34 @@ std::vector<cv::Mat> RenderSteadyFrames(const optix::CameraCalibration& calib) {
   return frames;
 }
 
+// Counts the allocations of the counted frames' two stages (prepare: rectification or PrepareHalf; track: the
+// tracker call) and checks that every counted frame is an ok direct frame.
+struct StageAllocations {
+  long prepare_max = 0, prepare_min = 1 << 30, track_total = 0;
+};
+template <class Prepare, class Track>
+StageAllocations CountSteadyStages(Prepare&& prepare, Track&& track) {
+  StageAllocations counts;
+  int direct = 0;
+  for (int k = kWarmup; k < kWarmup + kCounted; ++k) {
+    const long prepared = CountAllocations([&] { prepare(k); });
+    counts.prepare_max = std::max(counts.prepare_max, prepared);
+    counts.prepare_min = std::min(counts.prepare_min, prepared);
+    optix::TrackPath path = optix::TrackPath::kNone;
+    optix::TrackStatus status = optix::TrackStatus::kLost;
+    counts.track_total += CountAllocations([&] {
+      const optix::TrackResult r = track(k);
+      path = r.timing.path;
+      status = r.status;
+    });
+    INFO("frame " << k << ": " << optix::TrackPathName(path) << " " << optix::TrackStatusName(status));
+    CHECK(status == optix::TrackStatus::kOk);
+    if (path == optix::TrackPath::kDirect) ++direct;
+  }
+  CHECK(direct == kCounted);
+  return counts;
+}
+
 }  // namespace
 
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(__SANITIZE_MEMORY__)
@@ -196,27 +224,12 @@ TEST_CASE("Steady-state direct frames of the optix tracker allocate nothing", "[
     tracker.Rectify(frames[static_cast<std::size_t>(k)], &rectified);
     REQUIRE(tracker.TrackRectified(rectified, t_ns(k)).status != TrackStatus::kLost);
   }
-  long track_allocations = 0, max_rectify_allocations = 0, min_rectify_allocations = 1 << 30;
-  int direct = 0;
-  for (int k = kWarmup; k < kWarmup + kCounted; ++k) {
-    const long rectify_count = CountAllocations([&] { tracker.Rectify(frames[static_cast<std::size_t>(k)], &rectified); });
-    max_rectify_allocations = std::max(max_rectify_allocations, rectify_count);
-    min_rectify_allocations = std::min(min_rectify_allocations, rectify_count);
-    TrackPath path = TrackPath::kNone;
-    TrackStatus status = TrackStatus::kLost;
-    track_allocations += CountAllocations([&] {
-      const TrackResult r = tracker.TrackRectified(rectified, t_ns(k));
-      path = r.timing.path;
-      status = r.status;
-    });
-    INFO("frame " << k << ": " << TrackPathName(path) << " " << TrackStatusName(status));
-    CHECK(status == TrackStatus::kOk);
-    if (path == TrackPath::kDirect) ++direct;
-  }
-  CHECK(direct == kCounted);
-  CHECK(track_allocations == 0);
-  CHECK(max_rectify_allocations <= 6);
-  CHECK(max_rectify_allocations == min_rectify_allocations);
+  const StageAllocations counts = CountSteadyStages(
+      [&](int k) { tracker.Rectify(frames[static_cast<std::size_t>(k)], &rectified); },
+      [&](int k) { return tracker.TrackRectified(rectified, t_ns(k)); });
+  CHECK(counts.track_total == 0);
+  CHECK(counts.prepare_max <= 6);
+  CHECK(counts.prepare_max == counts.prepare_min);
   cv::setNumThreads(-1);
 }
 
@@ -276,27 +289,12 @@ TEST_CASE("Steady-state direct frames through PrepareHalf + TrackHalf: the track
     tracker.PrepareHalf(frames[static_cast<std::size_t>(k)], slot);
     REQUIRE(tracker.TrackHalf(frames[static_cast<std::size_t>(k)], slot, t_ns(k)).status != TrackStatus::kLost);
   }
-  long track_allocations = 0, max_prepare = 0, min_prepare = 1 << 30;
-  int direct = 0;
-  for (int k = kWarmup; k < kWarmup + kCounted; ++k) {
-    FrameTracker::PreparedFrame* slot = &slots[static_cast<std::size_t>(k % kSlots)];
-    const long prepare = CountAllocations([&] { tracker.PrepareHalf(frames[static_cast<std::size_t>(k)], slot); });
-    max_prepare = std::max(max_prepare, prepare);
-    min_prepare = std::min(min_prepare, prepare);
-    TrackPath path = TrackPath::kNone;
-    TrackStatus status = TrackStatus::kLost;
-    track_allocations += CountAllocations([&] {
-      const TrackResult r = tracker.TrackHalf(frames[static_cast<std::size_t>(k)], slot, t_ns(k));
-      path = r.timing.path;
-      status = r.status;
-    });
-    INFO("frame " << k << ": " << TrackPathName(path) << " " << TrackStatusName(status));
-    CHECK(status == TrackStatus::kOk);
-    if (path == TrackPath::kDirect) ++direct;
-  }
-  CHECK(direct == kCounted);
-  CHECK(track_allocations == 0);
-  CHECK(max_prepare <= 6);
-  CHECK(max_prepare == min_prepare);
+  auto slot = [&](int k) { return &slots[static_cast<std::size_t>(k % kSlots)]; };
+  const StageAllocations counts = CountSteadyStages(
+      [&](int k) { tracker.PrepareHalf(frames[static_cast<std::size_t>(k)], slot(k)); },
+      [&](int k) { return tracker.TrackHalf(frames[static_cast<std::size_t>(k)], slot(k), t_ns(k)); });
+  CHECK(counts.track_total == 0);
+  CHECK(counts.prepare_max <= 6);
+  CHECK(counts.prepare_max == counts.prepare_min);
   cv::setNumThreads(-1);
 }
