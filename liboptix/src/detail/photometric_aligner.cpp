@@ -60,10 +60,15 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
     const float* pd = w->den.ptr<float>(v);
     const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
     float* pl = w->local.ptr<float>(v);
+    // Written so that it vectorizes (the division never sees a denominator it would not use): the same values.
     for (int u = 0; u < w->local.cols; ++u) {
-      pl[u] = pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
-      if (pm[u] && (u % 8) == 0 && (v % 8) == 0) levels.push_back(pl[u]);
+      const bool usable = pd[u] > 0.05f;
+      const float q = pn[u] / (usable ? pd[u] : 1.0f);
+      pl[u] = usable ? q : 0.0f;
     }
+    if (v % 8 == 0)  // every 8th pixel of every 8th row inside the mask, in scan order
+      for (int u = 0; u < w->local.cols; u += 8)
+        if (pm[u]) levels.push_back(pl[u]);
   }
   // Specular hot spots of the light are fixed in the image and far brighter than the floor around them: their
   // pixels (local mean well above the image's typical level) are marked unusable (-1) instead of being aligned.
@@ -77,7 +82,11 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
     const float* ps = smooth.ptr<float>(v);
     const float* pl = w->local.ptr<float>(v);
     float* po = out->ptr<float>(v);
-    for (int u = 0; u < out->cols; ++u) po[u] = pl[u] > 1.0f && pl[u] < bright ? 100.0f * ps[u] / pl[u] : -1.0f;
+    for (int u = 0; u < out->cols; ++u) {
+      const bool usable = pl[u] > 1.0f && pl[u] < bright;
+      const float q = 100.0f * ps[u] / (usable ? pl[u] : 1.0f);
+      po[u] = usable ? q : -1.0f;
+    }
   }
 }
 
@@ -231,6 +240,29 @@ class BlockSelection {
   cv::Point p_[2];
 };
 
+// Squared gradient of row v of an image (float or 8-bit) at u in [1, cols - 1), central differences
+// d/du I = (I(u+1) - I(u-1)) / 2: the values cv::Sobel(ksize 1, scale 0.5) gives, bit for bit (both round the
+// difference once and halve it exactly), in one vectorizable pass without the two gradient images. A pixel whose
+// valid is 0 or bad is not 0 gets -1 (below any threshold g2 >= min_g2 >= 0). g2[0] and g2[cols - 1] are not set.
+template <typename T>
+void SquaredGradientRow(const T* up, const T* row, const T* down, const unsigned char* valid,
+                        const unsigned char* bad, int cols, float* g2) {
+  for (int u = 1; u + 1 < cols; ++u) {
+    const float gx = 0.5f * (static_cast<float>(row[u + 1]) - static_cast<float>(row[u - 1]));
+    const float gy = 0.5f * (static_cast<float>(down[u]) - static_cast<float>(up[u]));
+    const float g = gx * gx + gy * gy;
+    g2[u] = valid[u] != 0 && bad[u] == 0 ? g : -1.0f;
+  }
+}
+
+// The central-difference gradient (gx, gy) at pixel p (the same values as SquaredGradientRow's).
+template <typename T>
+std::pair<float, float> GradientAt(const cv::Mat& image, cv::Point p) {
+  const T* row = image.ptr<T>(p.y);
+  return {0.5f * (static_cast<float>(row[p.x + 1]) - static_cast<float>(row[p.x - 1])),
+          0.5f * (static_cast<float>(image.ptr<T>(p.y + 1)[p.x]) - static_cast<float>(image.ptr<T>(p.y - 1)[p.x]))};
+}
+
 }  // namespace
 
 void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
@@ -361,13 +393,11 @@ void PhotometricAligner::BuildDenseTemplate() {
   const cv::Mat& key_rectified = key_.level[0];
   const cv::Mat& valid_mask = geometry_.mask[0];
   const cv::Mat& smooth = key_.smooth0;
-  cv::Sobel(smooth, gx0_, CV_32F, 1, 0, 1, 0.5);
-  cv::Sobel(smooth, gy0_, CV_32F, 0, 1, 1, 0.5);
   const int block = options_.block_px;
+  const int rows = key_rectified.rows, cols = key_rectified.cols;
   const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
   // At most pixels_per_block per block: reserved once (a growing vector of 64-byte rows copies megabytes).
-  const std::size_t most = static_cast<std::size_t>(key_rectified.rows / block + 1) *
-                           static_cast<std::size_t>(key_rectified.cols / block + 1) *
+  const std::size_t most = static_cast<std::size_t>(rows / block + 1) * static_cast<std::size_t>(cols / block + 1) *
                            static_cast<std::size_t>(options_.pixels_per_block);
   t.x.reserve(most);
   t.y.reserve(most);
@@ -380,31 +410,36 @@ void PhotometricAligner::BuildDenseTemplate() {
   cv::compare(smooth, cv::Scalar(0.0), hot_, cv::CMP_LT);
   cv::bitwise_or(bad0_, hot_, bad0_);
   cv::dilate(bad0_, bad0_, cv::Mat());
+  // Squared gradients of one block row at a time (-1: not a candidate), then the per-block selection on them.
+  g2_rows0_.create(block, cols, CV_32F);
   BlockSelection selection(options_.pixels_per_block, &candidates_);
-  for (int by = 1; by + 1 < key_rectified.rows; by += block) {
-    for (int bx = 1; bx + 1 < key_rectified.cols; bx += block) {
+  for (int by = 1; by + 1 < rows; by += block) {
+    const int y_end = std::min(by + block, rows - 1);
+    for (int v = by; v < y_end; ++v) {
+      float* g2 = g2_rows0_.ptr<float>(v - by);
+      SquaredGradientRow(smooth.ptr<float>(v - 1), smooth.ptr<float>(v), smooth.ptr<float>(v + 1),
+                         valid_mask.ptr<unsigned char>(v), bad0_.ptr<unsigned char>(v), cols, g2);
+      if (!excluded_.empty()) {
+        const unsigned char* ex = excluded_.ptr<unsigned char>(std::min(ExcludedIndex(v), excluded_.rows - 1));
+        for (int u = 1; u + 1 < cols; ++u)
+          if (ex[std::min(ExcludedIndex(u), excluded_.cols - 1)]) g2[u] = -1.0f;
+      }
+    }
+    for (int bx = 1; bx + 1 < cols; bx += block) {
       selection.Clear();
-      const int y_end = std::min(by + block, key_rectified.rows - 1);
-      const int x_end = std::min(bx + block, key_rectified.cols - 1);
+      const int x_end = std::min(bx + block, cols - 1);
       for (int v = by; v < y_end; ++v) {
-        const unsigned char* m = valid_mask.ptr<unsigned char>(v);
-        const unsigned char* bad = bad0_.ptr<unsigned char>(v);
-        const float* pgx = gx0_.ptr<float>(v);
-        const float* pgy = gy0_.ptr<float>(v);
-        const unsigned char* ex =
-            excluded_.empty() ? nullptr : excluded_.ptr<unsigned char>(std::min(ExcludedIndex(v), excluded_.rows - 1));
-        for (int u = bx; u < x_end; ++u) {
-          if (m[u] == 0 || bad[u] != 0 || (ex && ex[std::min(ExcludedIndex(u), excluded_.cols - 1)])) continue;
-          const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
-          if (g2 >= min_g2) selection.Add(g2, cv::Point(u, v));
-        }
+        const float* g2 = g2_rows0_.ptr<float>(v - by);
+        for (int u = bx; u < x_end; ++u)
+          if (g2[u] >= min_g2) selection.Add(g2[u], cv::Point(u, v));
       }
       const int keep = selection.Finish();
       for (int k = 0; k < keep; ++k) {
         const cv::Point p = selection.Kept(k);
         const double xn = (p.x - center_px_.x()) / focal_px_, yn = (p.y - center_px_.y()) / focal_px_;
         // Gradient with respect to normalized coordinates.
-        const double gu = gx0_.at<float>(p) * focal_px_, gv = gy0_.at<float>(p) * focal_px_;
+        const auto [gx, gy] = GradientAt<float>(smooth, p);
+        const double gu = gx * focal_px_, gv = gy * focal_px_;
         t.Add(xn, yn, smooth.at<float>(p), gu, gv);
       }
     }
@@ -437,14 +472,10 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
   t.value.clear();
   t.jacobian.clear();
   const cv::Mat& mask = geometry_.mask[level];
-  key_.level[level].convertTo(level_f_, CV_32F);
-  const cv::Mat* source = &level_f_;  // float intensities of this level
+  const cv::Mat& source = key_.level[level];  // 8-bit intensities of this level
   // Saturated pixels (and their 3x3 neighbourhood) are never used.
-  cv::compare(key_.level[level], cv::Scalar(options_.saturation_level), saturated_, cv::CMP_GE);
+  cv::compare(source, cv::Scalar(options_.saturation_level), saturated_, cv::CMP_GE);
   cv::dilate(saturated_, saturated_, cv::Mat());
-  // Central differences: d/du I = (I(u+1) - I(u-1)) / 2.
-  cv::Sobel(*source, gx_, CV_32F, 1, 0, 1, 0.5);
-  cv::Sobel(*source, gy_, CV_32F, 0, 1, 1, 0.5);
 
   int block = options_.block_px, per_block = options_.pixels_per_block;
   if (level > 0) {
@@ -456,37 +487,41 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
   const int scale = 1 << level;
   const double focal_l = focal_px_ / scale;
   const double min_g = options_.min_gradient;
-  const int rows = source->rows, cols = source->cols;
+  const int rows = source.rows, cols = source.cols;
   const std::size_t most = static_cast<std::size_t>(rows / block + 1) * static_cast<std::size_t>(cols / block + 1) *
                            static_cast<std::size_t>(per_block);
   t.x.reserve(most);
   t.y.reserve(most);
   t.value.reserve(most);
   t.jacobian.reserve(most);
+  // Squared central-difference gradients of one block row at a time (-1: not a candidate).
+  g2_rows_.create(block, cols, CV_32F);
   BlockSelection selection(per_block, &candidates_);
   for (int by = 1; by + 1 < rows; by += block) {
+    const int y_end = std::min(by + block, rows - 1);
+    for (int v = by; v < y_end; ++v) {
+      float* g2 = g2_rows_.ptr<float>(v - by);
+      SquaredGradientRow(source.ptr<unsigned char>(v - 1), source.ptr<unsigned char>(v),
+                         source.ptr<unsigned char>(v + 1), mask.ptr<unsigned char>(v),
+                         saturated_.ptr<unsigned char>(v), cols, g2);
+      if (!excluded_.empty()) {
+        const unsigned char* ex =
+            excluded_.ptr<unsigned char>(std::min(ExcludedIndex(scale * v), excluded_.rows - 1));
+        for (int u = 1; u + 1 < cols; ++u)
+          if (ex[std::min(ExcludedIndex(scale * u), excluded_.cols - 1)]) g2[u] = -1.0f;
+      }
+    }
     for (int bx = 1; bx + 1 < cols; bx += block) {
-      const int y_end = std::min(by + block, rows - 1), x_end = std::min(bx + block, cols - 1);
+      const int x_end = std::min(bx + block, cols - 1);
       // The local mean is nearly constant over a block: one value scales the threshold, the ranking is exact.
       const double block_mean = LocalMean(key_, scale * 0.5 * (bx + x_end - 1), scale * 0.5 * (by + y_end - 1));
       if (!(block_mean > 0.0)) continue;
       const float min_g2 = static_cast<float>(min_g * min_g * block_mean * block_mean / 1e4);
       selection.Clear();
       for (int v = by; v < y_end; ++v) {
-        const unsigned char* m = mask.ptr<unsigned char>(v);
-        const unsigned char* sat = saturated_.ptr<unsigned char>(v);
-        const float* pgx = gx_.ptr<float>(v);
-        const float* pgy = gy_.ptr<float>(v);
-        const unsigned char* ex =
-            excluded_.empty() ? nullptr
-                              : excluded_.ptr<unsigned char>(std::min(ExcludedIndex(scale * v), excluded_.rows - 1));
-        for (int u = bx; u < x_end; ++u) {
-          if (m[u] == 0 || sat[u] != 0 ||
-              (ex && ex[std::min(ExcludedIndex(scale * u), excluded_.cols - 1)]))
-            continue;
-          const float g2 = pgx[u] * pgx[u] + pgy[u] * pgy[u];
-          if (g2 >= min_g2) selection.Add(g2, cv::Point(u, v));
-        }
+        const float* g2 = g2_rows_.ptr<float>(v - by);
+        for (int u = bx; u < x_end; ++u)
+          if (g2[u] >= min_g2) selection.Add(g2[u], cv::Point(u, v));
       }
       const int keep = selection.Finish();
       for (int k = 0; k < keep; ++k) {
@@ -498,8 +533,9 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
         const double xn = (u0 - center_px_.x()) / focal_px_, yn = (v0 - center_px_.y()) / focal_px_;
         // Gradient of the normalized intensity with respect to normalized coordinates (the local mean's own
         // gradient is neglected: it changes the convergence rate, not the fixed point).
-        const double gu = gx_.at<float>(p) * norm * focal_l, gv = gy_.at<float>(p) * norm * focal_l;
-        t.Add(xn, yn, static_cast<float>(source->at<float>(p) * norm), gu, gv);
+        const auto [gx, gy] = GradientAt<unsigned char>(source, p);
+        const double gu = gx * norm * focal_l, gv = gy * norm * focal_l;
+        t.Add(xn, yn, static_cast<float>(static_cast<float>(source.at<unsigned char>(p)) * norm), gu, gv);
       }
     }
   }

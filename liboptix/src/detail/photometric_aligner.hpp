@@ -201,8 +201,8 @@ class PhotometricAligner {
   Image key_, cur_;
   std::array<TemplateLevel, kLevels> levels_;
   // SetTemplate workspace.
-  cv::Mat gx_, gy_, saturated_, hot_, level_f_;
-  cv::Mat gx0_, gy0_, bad0_;  // level 0 (BuildDenseTemplate): kept apart so no keyframe reallocates them
+  cv::Mat saturated_, hot_, g2_rows_;  // g2_rows_: squared gradients of one block row (BuildTemplateLevel)
+  cv::Mat bad0_, g2_rows0_;  // level 0 (BuildDenseTemplate): kept apart so no keyframe reallocates them
   std::vector<std::pair<float, cv::Point>> candidates_;
   std::vector<float> levels_sample_;
   std::vector<std::uint16_t> pyramid_row_;
