@@ -67,9 +67,10 @@
 // --variants "anchored tilt-on anchored+tilt-on": extra optix trackers on the same frames, rows "optix:<variant>"
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
 //   off; kftilt-off: estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
-//   off).
+//   off; raw-chain: floor_chain_filter off).
 // --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
-//   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost) for error analysis.
+//   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost, the tracker's floor distance and the true
+//   one at the camera, mm) for error analysis.
 // Clean frames do not depend on the seed: the clean condition runs once (the first seed).
 // Run time: about 0.2 s of CPU per frame (rendering most of it), ~1600 frames per texture x condition at the
 // defaults; the run time is printed at the end.
@@ -139,7 +140,8 @@ std::vector<std::string> Split(const std::string& text) {
   return out;
 }
 
-constexpr const char* kVariantWords = "anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off, mask-off";
+constexpr const char* kVariantWords =
+    "anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
 // False on an unknown word.
@@ -162,6 +164,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->direct_tracking = false;  // features + dense refinement on every frame
     } else if (word == "mask-off") {
       options->mask_fixed_in_image = false;  // no fixed-in-image mask (detail/static_region_mask)
+    } else if (word == "raw-chain") {
+      options->floor_chain_filter = false;  // floor-distance chain: each switch's ratio as measured
     } else {
       return false;
     }
@@ -401,7 +405,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     std::fprintf(trace, "pattern,texture,condition,seed,mode,frame,x_mm,y_mm,yaw_deg,est_x_mm,est_y_mm,est_yaw_deg,"
-                        "keyframe,status\n");
+                        "keyframe,status,floor_mm,true_floor_mm\n");
   }
   const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::MildBarrelDistortion());
   char lengths[64] = "thesis pattern lengths";
@@ -566,12 +570,13 @@ int main(int argc, char** argv) {
               estimates[m].push_back(TrajectorySample{k, t_s, T_world_cam_est[m] * calibration.T_base_cam.inverse()});
               if (trace != nullptr) {
                 const SE2& est = estimates[m].back().T_world_base;
-                std::fprintf(trace, "%s,%s,%s,%llu,%s,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%d,%s\n", pattern.c_str(),
+                std::fprintf(trace, "%s,%s,%s,%llu,%s,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%d,%s,%.5f,%.5f\n", pattern.c_str(),
                              texture_name.c_str(), condition.c_str(), static_cast<unsigned long long>(seed),
                              labels[m].c_str(), k, T_world_base.translation_mm().x(), T_world_base.translation_mm().y(),
                              T_world_base.yaw_deg(), est.translation_mm().x(), est.translation_mm().y(), est.yaw_deg(),
                              r.keyframe_changed ? 1 : 0,
-                             r.status == TrackStatus::kOk ? "ok" : r.status == TrackStatus::kLost ? "lost" : "degraded");
+                             r.status == TrackStatus::kOk ? "ok" : r.status == TrackStatus::kLost ? "lost" : "degraded",
+                             r.floor_distance_mm, calibration.floor_distance_mm - height_mm.back());
               }
             }
           }

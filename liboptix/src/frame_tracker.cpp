@@ -374,6 +374,7 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
   floor_scale_options.calibrated_distance_mm = calibration.floor_distance_mm;
   floor_scale_options.mean_window_mm = options.floor_mean_window_mm;
   floor_scale_options.max_change_mm = options.max_floor_distance_change_mm;
+  floor_scale_options.filter_chain = options.floor_chain_filter;
   s.floor_scale = detail::FloorScaleEstimator(floor_scale_options);
   s.tilt_chain = detail::KeyframeTiltChain(DegToRad(options.tilt_wobble_deg),
                                            DegToRad(options.tilt_walk_deg_per_sqrt_m) / std::sqrt(1000.0));
@@ -1050,6 +1051,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
       Overlap(T_key_cur) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
   const double key_travel_mm = T_key_cur.translation_mm().norm();
   std::optional<detail::JointTiltFit> tilt_fit;  // accepted joint fit (its posterior feeds the tilt chain)
+  double cur_log_ratio_var = -1.0;  // variance of log(cur / key floor distance) where a fit gave it (< 0: unknown)
   if (switching && options.estimate_keyframe_tilt && refined_H_key_cur) {
     // The relative tilt from the data alone: its excess over its noise measures how fast the floor wobbles here
     // (the walk's rate, KeyframeTiltChain::AddInnovation), which sets the prior of the fit below.
@@ -1075,6 +1077,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                            difference_px(T_joint, T_key_cur) <= options.photometric_max_correction_px;
     if (plausible) {
       cur_floor_distance_mm = d_mm;
+      cur_log_ratio_var = joint.log_sigma_var;
       cur_tilt_rad = joint.motion.tilt_cur_rad;
       tilt_fit = joint;
     }
@@ -1093,7 +1096,8 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   lost_frames = 0;
   UpdateStaticMask();  // before MakeKeyframe takes the frame's pyramid over
   if (switching) {
-    // Floor distance: the chain re-referenced to the calibration as the mean (floor_scale_estimator.hpp). Tilt:
+    // Floor distance: the chain (its step weighed by the fit's variance against the floor's rate of change)
+    // re-referenced to the calibration as the mean (floor_scale_estimator.hpp). Tilt:
     // this frame's, pulled toward the calibrated mount (keyframe_tilt.hpp; else by floor_estimate_leak).
     if (tilt_fit) {
       tilt_chain.Update(tilt_fit->motion.tilt_cur_rad, tilt_fit->tilt_cur_cov);
@@ -1101,7 +1105,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
       tilt_chain.Predict(key_travel_mm);  // no tilt fit: the wobble's transition alone
     }
     const double leak = options.floor_estimate_leak;
-    MakeKeyframe(rectified, floor_scale.AddKeyframe(cur_floor_distance_mm, T_key_cur.translation_mm().norm()),
+    MakeKeyframe(rectified, floor_scale.AddKeyframe(cur_floor_distance_mm, key_travel_mm, cur_log_ratio_var),
                  options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : Eigen::Vector2d((1.0 - leak) * cur_tilt_rad));
     result.keyframe_changed = true;
   } else {

@@ -187,6 +187,12 @@ struct FrameTrackerOptions {
   /// calibration is the distance above the floor's mean height), mm. 0: anchored at the first keyframe.
   /// See liboptix/src/detail/floor_scale_estimator.hpp.
   double floor_mean_window_mm = 3000.0;
+  /// Each keyframe switch's measured height ratio enters the floor-distance chain weighed by its variance (the
+  /// keyframe tilt fit's) against the floor's rate of change, measured online from the switches (a random walk in
+  /// the distance travelled): on a flat floor the chain holds the distance instead of random-walking with the
+  /// ratios' noise, on an undulating floor it follows the measured ratios. false: each ratio chained as measured.
+  /// See liboptix/src/detail/floor_scale_estimator.hpp.
+  bool floor_chain_filter = true;
   /// Largest accepted deviation of the online floor distance from the calibration, mm.
   double max_floor_distance_change_mm = 10.0;
   /// Largest change of the floor distance from the previous frame that a frame measured by the direct path alone

@@ -77,6 +77,7 @@ JointTiltFit FitPlanarMotionJointTilt(const Eigen::Matrix3d& H_key_cur, const Jo
   out.tilt_cur_sigma_rad = std::sqrt(0.5 * out.tilt_cur_cov.trace());
   out.tilt_key_sigma_rad = std::sqrt(0.5 * out.tilt_key_cov.trace());
   out.tilt_relative_sigma_rad = std::sqrt(0.5 * cov_rel.trace());
+  out.log_sigma_var = covariance(1, 1);
   out.success = std::isfinite(out.tilt_cur_sigma_rad) && std::isfinite(out.tilt_key_sigma_rad) &&
                 out.tilt_cur_cov.allFinite();
   return out;

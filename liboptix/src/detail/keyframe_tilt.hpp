@@ -45,6 +45,7 @@ struct JointTiltFit {
   Eigen::Vector2d tilt_relative_rad = Eigen::Vector2d::Zero();  ///< w_cur - w_key
   Eigen::Matrix2d tilt_relative_cov = Eigen::Matrix2d::Zero();  ///< its covariance, rad^2
   double tilt_relative_sigma_rad = 0.0;                  ///< sqrt(trace(tilt_relative_cov) / 2)
+  double log_sigma_var = 0.0;                            ///< variance of log(motion.sigma) (0: sigma held)
   bool success = false;                                  ///< false: non-finite result (inputs unchanged)
 };
 
