@@ -904,7 +904,26 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     run_fit(predicted, options.guided_search_radius_mm);
     guided = true;
   }
-  if (!guided || (!fit.success && options.unguided_fallback)) run_fit(SE2(), 0.0);
+  if (!guided || (!fit.success && options.unguided_fallback)) {
+    run_fit(SE2(), 0.0);
+    // An unguided fit (no prior: a first pair, the frame after a loss, a violated prior) matched every feature
+    // against the whole keyframe, where the ratio test drops many right matches (a similar descriptor elsewhere in
+    // view), so its inliers are far fewer than a guided frame's at the same overlap (bench_loop_closer 644x482: the
+    // relocalized frame 48, the same view guided 124), and a keyframe that still covers the view was switched for
+    // "few inliers". Matched again around the unguided motion, as a guided frame is: the guided fit replaces it
+    // only with at least as many inliers at a motion within the RANSAC threshold of it (around a wrong motion there
+    // is no consensus to find).
+    if (fit.success) {
+      const std::vector<FeatureMatch> unguided_matches = matches;
+      const RigidFitResult unguided_fit = fit;
+      run_fit(unguided_fit.T_a_b, options.guided_search_radius_mm);
+      if (!fit.success || fit.inliers.size() < unguided_fit.inliers.size() ||
+          difference_px(fit.T_a_b, unguided_fit.T_a_b) > options.ransac_threshold_px) {
+        matches = unguided_matches;
+        fit = unguided_fit;
+      }
+    }
+  }
   result.num_matches = static_cast<int>(matches.size());
   result.num_inliers = static_cast<int>(fit.inliers.size());
   if (!fit.success) {
@@ -1029,13 +1048,23 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                        " % of the view (occluded or textureless)");
   // Absolute check of the final motion: keyframe and frame agree through its warp (alignment_checks.hpp).
   if (aligner.has_template() && !key_image.empty()) {
+    // The check runs on the alignment the motion came from where the refinement was accepted (as the direct path
+    // checks its own), else on the feature fit's motion. Not on the refined motion's planar homography: with the
+    // frame's tilt not estimated the planar fit leaves the wobble's perspective (~0.2 px at 1288x964) as a
+    // non-rigid residual that the check's residual-shift fit counted as inconsistent blocks (every keyframe switch
+    // of bench_speed 1288x964 was degraded on a right alignment, 49-64 % of blocks; 10-15 % through the refined
+    // homography, 0.005 px residual shift).
     detail::PlanarMotion init;
-    const detail::WarpAgreement agreement = WarpAgreement(rectified, homography_guess(T_key_cur, &init));
+    const Eigen::Matrix3d H_check =
+        refined_H_key_cur ? Eigen::Matrix3d(refined_H_key_cur->inverse()) : homography_guess(T_key_cur, &init);
+    const detail::WarpAgreement agreement = WarpAgreement(rectified, H_check);
     if (!detail::WarpAgrees(agreement, reference_zncc, WarpRule())) {
       degraded.push_back("images disagree through the fitted motion (ZNCC " + std::to_string(agreement.mean_zncc) +
                          ", " + std::to_string(static_cast<int>(100 * agreement.agreeing_fraction)) +
                          " % of blocks agree, contrast " + std::to_string(agreement.contrast_ratio) +
-                         " of the keyframe's)");
+                         " of the keyframe's, residual shift " + std::to_string(agreement.residual_shift_px) +
+                         " px, " + std::to_string(static_cast<int>(100 * agreement.inconsistent_fraction)) +
+                         " % of blocks inconsistent)");
     } else if (degraded.empty()) {
       reference_zncc = agreement.mean_zncc;
     }
