@@ -1,6 +1,7 @@
 // Content fixed in the image (detail/static_region_mask.hpp, FrameTrackerOptions::mask_fixed_in_image): a textured
 // sheet and a specular hot spot fixed in the rectified image over a moving terrazzo floor are flagged (the sheet's
 // region > 90 % covered, < 2 % of the floor flagged), and the tracker's drift with them stays bounded.
+#include "detail/photometric_aligner.hpp"
 #include "detail/static_region_mask.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/floor_texture.hpp"
@@ -12,6 +13,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -189,4 +191,68 @@ TEST_CASE("Only frames whose view changed are samples; fixed pixels are flagged,
   m.Reset();
   CHECK_FALSE(m.active());
   CHECK_FALSE(m.Flagged(4.0 * 10, 4.0 * 30));
+}
+
+// The level-0 normalization's local mean leaves out the excluded (fixed-in-image) pixels. A rendered pair with
+// known truth: a low-contrast floor (smooth noise, 10 grey levels rms) moved 100 px across the edge of a dark drape
+// fixed in the image over the left 30 % (wavy soft edge, shaded folds), the drape excluded (its region dilated by
+// 8 px, as the tracker's mask is). With the drape inside the normalization window, the floor pixels next to it
+// were divided by a local mean lowered by a factor fixed in the image, which the moving floor carried as an
+// image-fixed pattern: zoom error 3.3e-4 and 0.015 px of translation (the keyframe floor-distance chain's bias under
+// bench_drift's occluded condition); without it, < 3e-5 and < 0.003 px.
+TEST_CASE("Level-0 alignment next to an excluded drape is unbiased (local mean without the drape)",
+          "[static_region][photometric]") {
+  constexpr int kW = 644, kH = 482;
+  constexpr double kFocal = 360.0;
+  cv::RNG rng(7);
+  cv::Mat big(kH + 200, kW + 200, CV_32F);
+  rng.fill(big, cv::RNG::NORMAL, 0.0, 1.0);
+  cv::GaussianBlur(big, big, cv::Size(0, 0), 1.5);
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(big, mean, stddev);
+  big = 120.0 + (big - mean[0]) * (10.0 / stddev[0]);
+  // Frame k shows the floor offset by (du, dv) px: image(x) = floor(x + 100 + offset).
+  const auto render = [&](double du, double dv) {
+    const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 100 + du, 0, 1, 100 + dv);
+    cv::Mat out;
+    cv::warpAffine(big, out, shift, cv::Size(kW, kH), cv::INTER_CUBIC | cv::WARP_INVERSE_MAP);
+    return out;
+  };
+  for (const cv::Point2d motion : {cv::Point2d(-100.0, 0.0), cv::Point2d(-60.0, 60.0)}) {
+    cv::Mat key_f = render(0.0, 0.0), cur_f = render(motion.x, motion.y);
+    cv::Mat excluded(kH, kW, CV_8UC1, cv::Scalar(0));
+    for (int v = 0; v < kH; ++v) {
+      const double edge = 0.3 * kW + 10.0 * std::sin(v / 40.0);
+      for (int u = 0; u < kW; ++u) {
+        const double alpha = std::clamp((edge - u) / 6.0 + 0.5, 0.0, 1.0);
+        for (cv::Mat* image : {&key_f, &cur_f}) {
+          float& p = image->at<float>(v, u);
+          p = static_cast<float>((1.0 - alpha) * p + alpha * (40.0 + 8.0 * std::sin(v / 7.0)));
+        }
+        if (u < edge + 8.0) excluded.at<unsigned char>(v, u) = 255;
+      }
+    }
+    cv::Mat key, cur;
+    key_f.convertTo(key, CV_8U);
+    cur_f.convertTo(cur, CV_8U);
+    const cv::Mat valid(kH, kW, CV_8UC1, cv::Scalar(255));
+    detail::PhotometricAligner aligner{detail::PhotometricAlignerOptions()};
+    aligner.SetExcludedRegion(excluded, 0);
+    aligner.SetTemplate(key, valid, Eigen::Vector2d(kW / 2.0, kH / 2.0), kFocal);
+    // A keyframe point x appears at x - offset in the frame.
+    Eigen::Matrix3d H_true = Eigen::Matrix3d::Identity();
+    H_true(0, 2) = -motion.x / kFocal;
+    H_true(1, 2) = -motion.y / kFocal;
+    Eigen::Matrix3d H_init = H_true;
+    H_init(0, 2) += 0.3 / kFocal;
+    H_init(1, 2) -= 0.3 / kFocal;
+    const detail::PhotometricAligner::Result r = aligner.Align(cur, valid, H_init);
+    REQUIRE(r.success);
+    const Eigen::Matrix3d error = r.H_cur_key - H_true;
+    INFO("motion (" << motion.x << ", " << motion.y << ") px: zoom error " << error(0, 0) << " / " << error(1, 1)
+                    << ", translation error " << error(0, 2) * kFocal << " / " << error(1, 2) * kFocal << " px");
+    CHECK(std::abs(error(0, 0)) < 5e-5);
+    CHECK(std::abs(error(1, 1)) < 5e-5);
+    CHECK(std::hypot(error(0, 2), error(1, 2)) * kFocal < 0.004);
+  }
 }

@@ -35,8 +35,14 @@ void PrepareDenominator(const cv::Mat& valid_mask, int radius_px, NormalizeWorks
   w->levels.reserve(static_cast<std::size_t>(valid_mask.total() / 64 + 1));
 }
 
+// excluded (SetExcludedRegion: content fixed in the image, e.g. a drape; non-zero = excluded, 1/2^shift of the
+// image size; empty = none) is left out of the local mean: a dark drape inside the window would lower the local
+// mean of the floor pixels next to it by a factor fixed in the image, which the floor moving under it then carries
+// as a fixed-in-image intensity pattern that biases the alignment toward the drape's edge staying put (a zoom /
+// motion bias of ~3e-4 on a low-contrast floor moving across the edge: tests/test_static_region_mask.cpp). Its
+// pixels are marked unusable (-1), like hot spots. An empty excluded region gives the unmasked result exactly.
 void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px, NormalizeWorkspace* w,
-               cv::Mat* out) {
+               cv::Mat* out, const cv::Mat& excluded, int shift) {
   image.convertTo(w->as_float, CV_32F);
   cv::Mat& smooth = w->as_float;  // smoothed in place
   if (sigma > 0.0) {
@@ -49,17 +55,47 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
   }
   const cv::Size box(2 * radius_px + 1, 2 * radius_px + 1);
   PrepareDenominator(valid_mask, radius_px, w);
-  cv::multiply(smooth, w->mask_f, w->num);
+  w->local.create(smooth.size(), CV_32F);
+  const cv::Mat* den = &w->den;
+  const bool exclude = !excluded.empty();
+  if (exclude) {
+    // Weights valid and not excluded (1, else 0) into local, their two box passes into *out (both scratch here:
+    // local and out are written below); the denominator changes with the excluded region, so it is not cached.
+    const int half = shift > 0 ? 1 << (shift - 1) : 0;
+    for (int v = 0; v < w->local.rows; ++v) {
+      const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
+      const unsigned char* ex = excluded.ptr<unsigned char>(std::min((v + half) >> shift, excluded.rows - 1));
+      float* pl = w->local.ptr<float>(v);
+      for (int u = 0; u < w->local.cols; ++u)
+        pl[u] = pm[u] != 0 && ex[std::min((u + half) >> shift, excluded.cols - 1)] == 0 ? 1.0f : 0.0f;
+    }
+    cv::multiply(smooth, w->local, w->num);
+    w->local.copyTo(*out);
+    for (int pass = 0; pass < 2; ++pass)
+      cv::boxFilter(*out, *out, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+    den = out;
+  } else {
+    cv::multiply(smooth, w->mask_f, w->num);
+  }
   for (int pass = 0; pass < 2; ++pass)  // two box passes: a smooth (triangular) window
     cv::boxFilter(w->num, w->num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
-  w->local.create(smooth.size(), CV_32F);
   std::vector<float>& levels = w->levels;
   levels.clear();
   for (int v = 0; v < w->local.rows; ++v) {
     const float* pn = w->num.ptr<float>(v);
-    const float* pd = w->den.ptr<float>(v);
+    const float* pd = den->ptr<float>(v);
     const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
     float* pl = w->local.ptr<float>(v);
+    if (exclude) {
+      // Used: valid and not excluded (local holds the weights); excluded pixels are unusable, the hot-spot level
+      // is sampled on the used pixels only.
+      for (int u = 0; u < w->local.cols; ++u) {
+        const bool used = pl[u] > 0.0f;
+        pl[u] = (used || pm[u] == 0) && pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
+        if (used && (u % 8) == 0 && (v % 8) == 0) levels.push_back(pl[u]);
+      }
+      continue;
+    }
     // Written so that it vectorizes (the division never sees a denominator it would not use): the same values.
     for (int u = 0; u < w->local.cols; ++u) {
       const bool usable = pd[u] > 0.05f;
@@ -362,7 +398,7 @@ void PhotometricAligner::BuildFromLevel1(Image* image, std::vector<std::uint16_t
 void PhotometricAligner::EnsureSmooth0(Image* image) {
   if (image->has_smooth0) return;
   Normalize(image->level[0], geometry_.mask[0], options_.blur_sigma_px, options_.normalization_radius_px,
-            &normalize_, &image->smooth0);
+            &normalize_, &image->smooth0, excluded_, excluded_shift_);
   image->has_smooth0 = true;
 }
 
