@@ -247,6 +247,7 @@ struct RunStats {
   std::vector<double> loop_ms, latency_ms;
   // Single thread: thread CPU ms of remap + track per frame, by kind of frame.
   std::vector<double> cpu_direct_ms, cpu_features_ms, cpu_switch_ms;
+  std::vector<double> cpu_frame_ms;  // all frames (the CPU frame-to-pose latency)
   // Pipelined: thread CPU ms per frame of the rectify stage (optix: PrepareHalf; thesis: Rectify) and of the track
   // stage's tracker call on direct frames (loop closer excluded).
   std::vector<double> cpu_stage1_ms, cpu_stage2_direct_ms;
@@ -347,6 +348,7 @@ RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
     (r.keyframe_changed ? stats.cpu_switch_ms
                         : r.timing.path == TrackPath::kDirect ? stats.cpu_direct_ms : stats.cpu_features_ms)
         .push_back(1e3 * (c2 - c0));
+    stats.cpu_frame_ms.push_back(1e3 * (c2 - c0));
     ++stats.frames;
     if (r.timing.path == TrackPath::kDirect) ++stats.direct;
     if (r.status == TrackStatus::kLost) ++stats.lost;
@@ -562,6 +564,41 @@ int main(int argc, char** argv) {
     if (slower > 0.0 && !p.cpu_stage2_direct_ms.empty()) std::snprintf(rate, sizeof(rate), "%.1f", 1e3 / slower);
     std::printf("| %s | %s | %s | %s | %s |\n", row.size.c_str(), TrackerModeName(row.mode),
                 CountMedianMax(p.cpu_stage1_ms).c_str(), CountMedianMax(p.cpu_stage2_direct_ms).c_str(), rate);
+  }
+  // Issue 8's targets, each against its figure from the tables above (thread CPU time: what the machine's load
+  // does not inflate). The targets are stated for 1288x964; other sizes are listed for comparison. Allocation-free
+  // steady state: tests/test_hot_path_alloc; memory over a long run: bench_soak; relocalization: bench_loop_closer.
+  std::printf("\nIssue 8 targets (stated for 1288x964; thread CPU): optix frames/s one thread >= 120 and two threads >= "
+              "240, median frame-to-pose latency < 5 ms (remap + track per frame, one thread), >= 8x thesis frames/s "
+              "in this run, keyframe switch and loop-closure p99 <= 2x a direct frame (medians).\n\n");
+  std::printf("| size | frames/s 1 thread CPU (>= 120) | frames/s 2 threads CPU (>= 240) | latency median CPU ms (< 5) | "
+              "latency median wall ms | optix / thesis 1 thread CPU (>= 8x) | optix / thesis 2 threads CPU (>= 8x) | "
+              "switch / direct (<= 2) | loop closure p99 / direct (<= 2) |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  auto mark = [](bool met) { return met ? "met" : "not met"; };
+  for (const Row& row : rows) {
+    if (row.mode != TrackerMode::kOptix) continue;
+    const Row* thesis = nullptr;
+    for (const Row& other : rows)
+      if (other.size == row.size && other.mode == TrackerMode::kThesis) thesis = &other;
+    const RunStats& s = row.single;
+    const RunStats& p = row.pipelined;
+    const double fps1 = s.frames / s.cpu_s, fps2 = p.frames / p.cpu_s;
+    const double latency = Percentile(s.cpu_frame_ms, 0.5);
+    const double direct = Percentile(s.cpu_direct_ms, 0.5), sw = Percentile(s.cpu_switch_ms, 0.5);
+    const double loop = Percentile(s.loop_ms, 0.99);
+    char r1[48] = "-", r2[48] = "-", rs[48] = "-", rl[48] = "-";
+    if (thesis != nullptr) {
+      const double t1 = fps1 / (thesis->single.frames / thesis->single.cpu_s);
+      const double t2 = fps2 / (thesis->pipelined.frames / thesis->pipelined.cpu_s);
+      std::snprintf(r1, sizeof(r1), "%.1fx %s", t1, mark(t1 >= 8.0));
+      std::snprintf(r2, sizeof(r2), "%.1fx %s", t2, mark(t2 >= 8.0));
+    }
+    if (direct > 0.0 && sw > 0.0) std::snprintf(rs, sizeof(rs), "%.1fx %s", sw / direct, mark(sw / direct <= 2.0));
+    if (direct > 0.0) std::snprintf(rl, sizeof(rl), "%.2fx %s", loop / direct, mark(loop / direct <= 2.0));
+    std::printf("| %s | %.1f %s | %.1f %s | %.2f %s | %.2f | %s | %s | %s | %s |\n", row.size.c_str(), fps1,
+                mark(fps1 >= 120.0), fps2, mark(fps2 >= 240.0), latency, mark(latency < 5.0),
+                Percentile(s.latency_ms, 0.5), r1, r2, rs, rl);
   }
   return 0;
 }

@@ -48,6 +48,23 @@ void BuildKeyCache(const cv::Mat& key, const cv::Mat& valid_mask, const Eigen::V
       out[u] = (m0[u] && m0[u + 1] && m1[u] && m1[u + 1] && v + 1 < valid_mask.rows) ? 1 : 0;
     out[valid_mask.cols - 1] = 0;
   }
+  // The support rows as intervals where they are one (lo = -1: look the row up).
+  cache->support_lo.assign(static_cast<std::size_t>(valid_mask.rows), -1);
+  cache->support_hi.assign(static_cast<std::size_t>(valid_mask.rows), -1);
+  for (int v = 0; v < valid_mask.rows; ++v) {
+    const unsigned char* m = cache->support.ptr<unsigned char>(v);
+    int first = -1, last = -1, runs = 0;
+    for (int u = 0; u < valid_mask.cols; ++u) {
+      if (!m[u]) continue;
+      if (first < 0 || last != u - 1) ++runs;
+      if (first < 0) first = u;
+      last = u;
+    }
+    if (runs <= 1) {
+      cache->support_lo[static_cast<std::size_t>(v)] = runs == 0 ? 1 : first;
+      cache->support_hi[static_cast<std::size_t>(v)] = runs == 0 ? 0 : last;
+    }
+  }
   cache->key_blocks.clear();
   const std::size_t max_blocks =
       static_cast<std::size_t>(key.rows / block) * static_cast<std::size_t>(key.cols / block);
@@ -130,7 +147,7 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
   if (key.empty() || cur.empty() || key.size() != cur.size() || valid_mask.size() != key.size() ||
       key.type() != CV_8UC1 || cur.type() != CV_8UC1 || valid_mask.type() != CV_8UC1 || !(focal_px > 0.0))
     return out;
-  const int block = options.block_px, step = options.sample_step_px;
+  const int block = options.block_px, step = options.sample_step_px, first = step / 2;
   const std::size_t max_blocks =
       static_cast<std::size_t>(key.rows / block) * static_cast<std::size_t>(key.cols / block);
   if (ws.blocks.capacity() < max_blocks) ws.blocks.reserve(max_blocks);
@@ -143,12 +160,31 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
   const double h20 = H_cur_key(2, 0), h21 = H_cur_key(2, 1), h22 = H_cur_key(2, 2);
   const double cx = center_px.x(), cy = center_px.y();
   const int cols = cur.cols, rows = cur.rows;
+  // The homography's column terms h_r0 * xn of every column: the products the per-sample warp below would form,
+  // formed once per call.
+  const std::size_t ncols = static_cast<std::size_t>(cols);
+  ws.column_terms.resize(3 * ncols);
+  double* const col_x = ws.column_terms.data();
+  double* const col_y = col_x + ncols;
+  double* const col_z = col_y + ncols;
+  for (std::size_t u = 0; u < ncols; ++u) {
+    const double xn = cache.xn[u];
+    col_x[u] = h00 * xn;
+    col_y[u] = h10 * xn;
+    col_z[u] = h20 * xn;
+  }
   double zncc_sum = 0.0, contrast_sum = 0.0;
   int agreeing = 0;
   // Residual shift fit: normal equations of (t_u, t_v, omega) over the agreeing blocks (alignment_checks.hpp).
   Eigen::Matrix3d shift_normal = Eigen::Matrix3d::Zero();
   Eigen::Vector3d shift_rhs = Eigen::Vector3d::Zero();
   double max_radius_px = 0.0;
+  // A block row's samples in chunks: first the warp of all of them (no branches: it vectorizes), then the
+  // validity tests, bilinear samples and sums in sample order (bit-identical to one sample at a time).
+  const int* const support_lo = cache.support_lo.data();
+  const int* const support_hi = cache.support_hi.data();
+  constexpr int kChunk = 16;
+  alignas(16) double warp_z[kChunk], warp_u[kChunk], warp_v[kChunk];
   for (const WarpAgreementWorkspace::KeyBlock& kb : cache.key_blocks) {
     const int bx = kb.bx, by = kb.by, n = kb.n;
     const double sk = kb.sk, skk = kb.skk;
@@ -158,44 +194,62 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
     const double sku = kb.sku, skv = kb.skv, su = kb.su, sv = kb.sv, suu = kb.suu, suv = kb.suv, svv = kb.svv;
     double sc = 0.0, scc = 0.0, skc = 0.0, scu = 0.0, scv = 0.0;
     bool complete = true;
-    for (int v = by + step / 2; v < by + block && complete; v += step) {
+    const int u_begin = bx + first;
+    const int row_samples = (block - first + step - 1) / step;
+    for (int v = by + first; v < by + block && complete; v += step) {
       const unsigned char* kp = key.ptr<unsigned char>(v);
       const unsigned char* kp_up = key.ptr<unsigned char>(v - 1);
       const unsigned char* kp_down = key.ptr<unsigned char>(v + 1);
       const double yn = cache.yn[static_cast<std::size_t>(v)];
-      for (int u = bx + step / 2; u < bx + block; u += step) {
-        const double xn = cache.xn[static_cast<std::size_t>(u)];
-        const double wz = h20 * xn + h21 * yn + h22;
-        if (!(wz > 1e-9)) {
-          complete = false;
-          break;
+      const double row_x = h01 * yn, row_y = h11 * yn, row_z = h21 * yn;
+      for (int j0 = 0; j0 < row_samples && complete; j0 += kChunk) {
+        const int len = std::min(kChunk, row_samples - j0);
+        const int u0 = u_begin + j0 * step;
+        for (int j = 0; j < len; ++j) {
+          const int u = u0 + j * step;
+          const double wz = col_z[u] + row_z + h22;
+          const double wx = col_x[u] + row_x + h02;
+          const double wy = col_y[u] + row_y + h12;
+          warp_z[j] = wz;
+          warp_u[j] = cx + focal_px * wx / wz;
+          warp_v[j] = cy + focal_px * wy / wz;
         }
-        const double wx = h00 * xn + h01 * yn + h02;
-        const double wy = h10 * xn + h11 * yn + h12;
-        // Bilinear grey value of the frame; every neighbour in the valid view (cache.support).
-        const double cu = cx + focal_px * wx / wz, cv_ = cy + focal_px * wy / wz;
-        if (!(cu >= 0.0 && cv_ >= 0.0)) {
-          complete = false;
-          break;
+        for (int j = 0; j < len; ++j) {
+          const int u = u0 + j * step;
+          if (!(warp_z[j] > 1e-9)) {
+            complete = false;
+            break;
+          }
+          // Bilinear grey value of the frame; every neighbour in the valid view (cache.support).
+          const double cu = warp_u[j], cv_ = warp_v[j];
+          if (!(cu >= 0.0 && cv_ >= 0.0)) {
+            complete = false;
+            break;
+          }
+          const int iu = static_cast<int>(cu), iv = static_cast<int>(cv_);
+          if (iu + 1 >= cols || iv + 1 >= rows) {
+            complete = false;
+            break;
+          }
+          const int lo = support_lo[iv];
+          if (lo >= 0 ? iu < lo || iu > support_hi[iv] : !cache.support.ptr<unsigned char>(iv)[iu]) {
+            complete = false;
+            break;
+          }
+          const unsigned char* p0 = cur.ptr<unsigned char>(iv);
+          const unsigned char* p1 = cur.ptr<unsigned char>(iv + 1);
+          const double fu = cu - iu, fv = cv_ - iv;
+          const double c =
+              (1.0 - fv) * ((1.0 - fu) * p0[iu] + fu * p0[iu + 1]) + fv * ((1.0 - fu) * p1[iu] + fu * p1[iu + 1]);
+          const double k = kp[u];
+          const double gu = 0.5 * (kp[u + 1] - kp[u - 1]);
+          const double gv = 0.5 * (kp_down[u] - kp_up[u]);
+          scu += c * gu;
+          scv += c * gv;
+          sc += c;
+          scc += c * c;
+          skc += k * c;
         }
-        const int iu = static_cast<int>(cu), iv = static_cast<int>(cv_);
-        if (iu + 1 >= cols || iv + 1 >= rows || !cache.support.ptr<unsigned char>(iv)[iu]) {
-          complete = false;
-          break;
-        }
-        const unsigned char* p0 = cur.ptr<unsigned char>(iv);
-        const unsigned char* p1 = cur.ptr<unsigned char>(iv + 1);
-        const double fu = cu - iu, fv = cv_ - iv;
-        const double c =
-            (1.0 - fv) * ((1.0 - fu) * p0[iu] + fu * p0[iu + 1]) + fv * ((1.0 - fu) * p1[iu] + fu * p1[iu + 1]);
-        const double k = kp[u];
-        const double gu = 0.5 * (kp[u + 1] - kp[u - 1]);
-        const double gv = 0.5 * (kp_down[u] - kp_up[u]);
-        scu += c * gu;
-        scv += c * gv;
-        sc += c;
-        scc += c * c;
-        skc += k * c;
       }
     }
     if (!complete) continue;

@@ -99,6 +99,7 @@ struct WarpAgreementWorkspace {
   struct KeyCache {
     cv::Mat key, mask;  ///< copies of the inputs the cache was built from
     cv::Mat support;    ///< mask and its right, lower and diagonal neighbours all valid (bilinear support)
+    std::vector<int> support_lo, support_hi;  ///< support rows as [lo, hi] where one interval (else lo = -1)
     double cx = 0.0, cy = 0.0, focal = 0.0, min_var = 0.0;
     int block = 0, step = 0;
     std::vector<double> xn, yn;  ///< (u - cx) / f per column, (v - cy) / f per row
@@ -108,6 +109,8 @@ struct WarpAgreementWorkspace {
   };
   KeyCache caches[2];
   unsigned long long uses = 0;
+  /// Per-call scratch: the homography's terms of each keyframe column (sized to the image width on first use).
+  std::vector<double> column_terms;
 };
 
 /// Binomial 5-tap smoothing ([1 4 6 4 1] / 16 per axis, about a Gaussian of sigma 1 px) of a CV_8UC1 image into

@@ -190,7 +190,29 @@ void BoxFilter(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
   tmp->create(src.size(), CV_32F);
   dst->create(src.size(), CV_32F);
   const float scale = 1.0f / static_cast<float>((2 * r + 1) * (2 * r + 1));
-  for (int v = 0; v < h; ++v) {  // horizontal running sums
+  // Horizontal running sums, four rows at a time (four independent chains of additions instead of one: the same
+  // operations in the same order per row).
+  constexpr int kRows = 4;
+  int v = 0;
+  for (; v + kRows <= h; v += kRows) {
+    const float* in[kRows];
+    float* out[kRows];
+    double sum[kRows];
+    for (int k = 0; k < kRows; ++k) {
+      in[k] = src.ptr<float>(v + k);
+      out[k] = tmp->ptr<float>(v + k);
+      sum[k] = 0.0;
+      for (int u = 0; u <= std::min(r, w - 1); ++u) sum[k] += in[k][u];
+    }
+    for (int u = 0; u < w; ++u) {
+      for (int k = 0; k < kRows; ++k) out[k][u] = static_cast<float>(sum[k]);
+      if (u + r + 1 < w)
+        for (int k = 0; k < kRows; ++k) sum[k] += in[k][u + r + 1];
+      if (u - r >= 0)
+        for (int k = 0; k < kRows; ++k) sum[k] -= in[k][u - r];
+    }
+  }
+  for (; v < h; ++v) {
     const float* in = src.ptr<float>(v);
     float* out = tmp->ptr<float>(v);
     double sum = 0.0;
@@ -201,7 +223,7 @@ void BoxFilter(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
       if (u - r >= 0) sum -= in[u - r];
     }
   }
-  for (int v = 0; v < h; ++v) {  // vertical sums of 2r + 1 rows
+  for (v = 0; v < h; ++v) {  // vertical sums of 2r + 1 rows
     float* out = dst->ptr<float>(v);
     std::fill(out, out + w, 0.0f);
     for (int dv = std::max(0, v - r); dv <= std::min(h - 1, v + r); ++dv) {
@@ -299,6 +321,31 @@ std::pair<float, float> GradientAt(const cv::Mat& image, cv::Point p) {
           0.5f * (static_cast<float>(image.ptr<T>(p.y + 1)[p.x]) - static_cast<float>(image.ptr<T>(p.y - 1)[p.x]))};
 }
 
+// Per row of a mask: its non-zero pixels as one interval [lo, hi] (an empty row: lo = 1, hi = 0), or lo = -1 when
+// they are not one interval. A sample's mask test then reads two small tables instead of the mask (AlignLevel:
+// sparse samples over the whole level miss the cache on the mask rows).
+void RowIntervals(const cv::Mat& mask, std::vector<int>* lo, std::vector<int>* hi) {
+  lo->assign(static_cast<std::size_t>(mask.rows), -1);
+  hi->assign(static_cast<std::size_t>(mask.rows), -1);
+  for (int v = 0; v < mask.rows; ++v) {
+    const unsigned char* m = mask.ptr<unsigned char>(v);
+    int first = -1, last = -1, runs = 0;
+    for (int u = 0; u < mask.cols; ++u) {
+      if (!m[u]) continue;
+      if (last != u - 1 || first < 0) ++runs;
+      if (first < 0) first = u;
+      last = u;
+    }
+    if (runs == 0) {
+      (*lo)[static_cast<std::size_t>(v)] = 1;
+      (*hi)[static_cast<std::size_t>(v)] = 0;
+    } else if (runs == 1) {
+      (*lo)[static_cast<std::size_t>(v)] = first;
+      (*hi)[static_cast<std::size_t>(v)] = last;
+    }
+  }
+}
+
 }  // namespace
 
 void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
@@ -324,6 +371,7 @@ void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
       for (int u = 0; u < size.width; ++u) out[u] = in[std::min(scale * u, eroded.cols - 1)];
     }
   }
+  for (int l = 0; l < kLevels; ++l) RowIntervals(geometry_.mask[l], &geometry_.row_lo[l], &geometry_.row_hi[l]);
   geometry_.mask[kNormLevel].convertTo(geometry_.norm_mask_f, CV_32F, 1.0 / 255.0);
   const int r = std::max(1, static_cast<int>(std::lround(options_.normalization_radius_px / 4.0)));
   cv::Mat tmp, once;
@@ -498,6 +546,7 @@ void PhotometricAligner::TemplateLevel::SizeWorkspace() {
   residual.resize(n);
   weight.resize(n);
   used.resize(n);
+  key_excluded.resize(n);
   abs_residual.reserve(n);
 }
 
@@ -661,6 +710,12 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   const int sat = options_.saturation_level;
   const int dof = options_.full_homography ? 8 : 4;
   const bool excluded = !excluded_.empty();
+  if (excluded && t.key_excluded.size() != t.x.size()) t.key_excluded.resize(t.x.size());  // (sized with the template)
+  const std::vector<int>& row_lo = geometry_.row_lo[level];
+  const std::vector<int>& row_hi = geometry_.row_hi[level];
+  const bool normalized = options_.normalization_radius_px > 0;
+  const cv::Mat& local = cur_.local;
+  constexpr double kNormInv = 1.0 / (1 << kNormLevel);
   const Eigen::Matrix<double, 8, 4> basis = SimilarityBasis();
   const double corner_x = 0.5 * geometry_.size.width / focal_px_, corner_y = 0.5 * geometry_.size.height / focal_px_;
   std::fill(t.weight.begin(), t.weight.end(), 1.0);
@@ -674,21 +729,33 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     int count = 0;
     for (int i = 0; i < n; ++i) {
       t.used[i] = 0;
+      if (excluded) {  // fixed-in-image content at the template pixel (SetExcludedRegion): once per call
+        if (it == 0)
+          t.key_excluded[i] = Excluded(center_px_.x() + focal_px_ * t.x[i], center_px_.y() + focal_px_ * t.y[i]);
+        if (t.key_excluded[i]) continue;
+      }
       const double wz = H(2, 0) * t.x[i] + H(2, 1) * t.y[i] + H(2, 2);
       if (!(wz > 1e-9)) continue;
       const double wx = H(0, 0) * t.x[i] + H(0, 1) * t.y[i] + H(0, 2);
       const double wy = H(1, 0) * t.x[i] + H(1, 1) * t.y[i] + H(1, 2);
       const double u0 = center_px_.x() + focal_px_ * wx / wz, v0 = center_px_.y() + focal_px_ * wy / wz;
-      if (excluded && (Excluded(u0, v0) || Excluded(center_px_.x() + focal_px_ * t.x[i],
-                                                    center_px_.y() + focal_px_ * t.y[i])))
-        continue;  // fixed-in-image content at either end (SetExcludedRegion)
+      if (excluded && Excluded(u0, v0)) continue;  // fixed-in-image content where it lands
       const double u = u0 * inv_scale, v = v0 * inv_scale;
       if (!(u >= 0.0 && v >= 0.0)) continue;
       const int iu = static_cast<int>(u), iv = static_cast<int>(v);
       if (iu + 1 >= cols || iv + 1 >= rows) continue;
-      const unsigned char* m0 = mask.ptr<unsigned char>(iv);
-      const unsigned char* m1 = mask.ptr<unsigned char>(iv + 1);
-      if (!m0[iu] || !m0[iu + 1] || !m1[iu] || !m1[iu + 1]) continue;
+      // All four bilinear neighbours valid (the mask rows' intervals; the mask itself where a row is not one).
+      bool inside = true;
+      for (int r = iv; r <= iv + 1 && inside; ++r) {
+        const int lo = row_lo[r];
+        if (lo >= 0) {
+          inside = iu >= lo && iu + 1 <= row_hi[r];
+        } else {
+          const unsigned char* m = mask.ptr<unsigned char>(r);
+          inside = m[iu] && m[iu + 1];
+        }
+      }
+      if (!inside) continue;
       const unsigned char* r0 = raw.ptr<unsigned char>(iv);
       const unsigned char* r1 = raw.ptr<unsigned char>(iv + 1);
       if (r0[iu] >= sat || r0[iu + 1] >= sat || r1[iu] >= sat || r1[iu + 1] >= sat) continue;
@@ -701,7 +768,19 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
         t.sampled[i] = static_cast<float>((1.0 - fv) * ((1.0 - fu) * s0[iu] + fu * s0[iu + 1]) +
                                           fv * ((1.0 - fu) * s1[iu] + fu * s1[iu + 1]));
       } else {
-        const double mean = LocalMean(cur_, u0, v0);
+        // LocalMean(cur_, u0, v0), inline (u0, v0 >= 0 here, so the truncation is its floor).
+        double mean = 100.0;
+        if (normalized) {
+          const double lu = u0 * kNormInv, lv = v0 * kNormInv;
+          const int ju = static_cast<int>(lu), jv = static_cast<int>(lv);
+          if (ju + 1 >= local.cols || jv + 1 >= local.rows) continue;
+          const float* p0 = local.ptr<float>(jv);
+          const float* p1 = local.ptr<float>(jv + 1);
+          const float a = p0[ju], b = p0[ju + 1], c = p1[ju], d = p1[ju + 1];
+          if (a <= 0.0f || b <= 0.0f || c <= 0.0f || d <= 0.0f) continue;  // hot spot
+          const double gu = lu - ju, gv = lv - jv;
+          mean = (1.0 - gv) * ((1.0 - gu) * a + gu * b) + gv * ((1.0 - gu) * c + gu * d);
+        }
         if (!(mean > 0.0)) continue;  // hot spot
         const double s =
             (1.0 - fv) * ((1.0 - fu) * r0[iu] + fu * r0[iu + 1]) + fv * ((1.0 - fu) * r1[iu] + fu * r1[iu + 1]);

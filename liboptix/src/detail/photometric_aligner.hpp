@@ -159,6 +159,7 @@ class PhotometricAligner {
     std::vector<float> sampled;
     std::vector<double> residual, weight;
     std::vector<unsigned char> used;
+    std::vector<unsigned char> key_excluded;  // AlignLevel: the template pixel is on the excluded region
     std::vector<double> abs_residual;
 
     /// Appends a template pixel at normalized (xn, yn) with intensity `intensity` and its gradient (gu, gv)
@@ -171,6 +172,7 @@ class PhotometricAligner {
     const unsigned char* source = nullptr;
     cv::Size size;
     std::array<cv::Mat, kLevels> mask;  // 255 where a level pixel's smoothing support is valid
+    std::array<std::vector<int>, kLevels> row_lo, row_hi;  // mask rows as intervals (RowIntervals, .cpp)
     cv::Mat norm_mask_f;                // kNormLevel, float 0/1
     cv::Mat norm_den;                   // kNormLevel, normalized-convolution denominator
   };
