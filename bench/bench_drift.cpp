@@ -141,7 +141,7 @@ std::vector<std::string> Split(const std::string& text) {
 }
 
 constexpr const char* kVariantWords =
-    "anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain";
+    "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
 // False on an unknown word.
@@ -156,6 +156,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->estimate_tilt = true;
     } else if (word == "tilt-off") {
       options->estimate_tilt = false;
+    } else if (word == "reltilt-on") {
+      options->estimate_relative_tilt = true;  // per-frame relative tilt, significance-gated (detail::GatedRelativeTilt)
     } else if (word == "fixed-distance") {
       options->estimate_floor_distance = false;  // the calibrated floor distance throughout
     } else if (word == "kftilt-off") {

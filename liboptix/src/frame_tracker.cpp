@@ -88,6 +88,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (!finite_positive(tilt_wobble_deg)) return fail("tilt_wobble_deg must be > 0");
   if (!finite_positive(tilt_walk_deg_per_sqrt_m)) return fail("tilt_walk_deg_per_sqrt_m must be > 0");
   if (!finite_positive(homography_noise_px)) return fail("homography_noise_px must be > 0");
+  if (!(relative_tilt_min_chi2 >= 0.0) || !std::isfinite(relative_tilt_min_chi2))
+    return fail("relative_tilt_min_chi2 must be >= 0");
   if (min_inliers < 3) return fail("min_inliers must be >= 3");
   if (ok_inliers < min_inliers) return fail("ok_inliers must be >= min_inliers");
   if (!finite_positive(max_ok_residual_px)) return fail("max_ok_residual_px must be > 0");
@@ -114,6 +116,9 @@ namespace {
 
 // Coarsest pyramid level of the direct alignment (level 2: a quarter of the rectified resolution).
 constexpr int kDirectCoarsestLevel = 2;
+// A frame's relative tilt beyond the wobble prior's 99.9 % region (chi-square, 2 degrees of freedom) is not a
+// wobble: an occluder or a second motion pulled the alignment (detail::GatedRelativeTilt).
+constexpr double kMaxRelativeTiltPriorChi2 = 13.8;
 
 // Constant-velocity extrapolation of the last frame step to a new frame interval.
 SE2 ScaleMotion(const SE2& step, double factor) { return SE2::Exp(factor * step.Log()); }
@@ -310,6 +315,8 @@ struct FrameTracker::Impl {
   double Overlap(const SE2& T_key_cur) const;
   double InlierCoverage(const std::vector<FeatureMatch>& matches, const std::vector<int>& inliers) const;
   Eigen::Vector3d FloorNormalCam(const Eigen::Vector2d& tilt_rad) const;
+  detail::PlanarMotion FrameMotion(const Eigen::Matrix3d& H_key_cur, const detail::PlanarMotion& init,
+                                   int finest_level) const;
   void MoveKeyFeaturesToCurrent(const SE2& T_key_cur);
 };
 
@@ -652,6 +659,34 @@ Eigen::Vector3d FrameTracker::Impl::FloorNormalCam(const Eigen::Vector2d& tilt_r
   return (R_optical_virtual * G.transpose() * Eigen::Vector3d(0, 0, 1)).normalized();
 }
 
+detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_key_cur,
+                                                     const detail::PlanarMotion& init, int finest_level) const {
+  // The frame's motion from the keyframe-frame homography: with the keyframe's tilt (estimate_tilt off), unless
+  // the relative tilt is significant (estimate_relative_tilt, detail::GatedRelativeTilt); then with it, shrunk by
+  // the wobble change the tilt chain expects over the travel from the keyframe.
+  const detail::PlanarMotion held = detail::FitPlanarMotion(H_key_cur, key_tilt_rad, init, half_extent, focal_px,
+                                                            options.estimate_floor_distance, options.estimate_tilt);
+  if (options.estimate_tilt || !options.estimate_relative_tilt || !options.estimate_keyframe_tilt) return held;
+  detail::PlanarMotion free_init = held;
+  free_init.tilt_cur_rad = prev_tilt_rad;
+  const detail::RelativeTiltEstimate estimate =
+      detail::FitRelativeTilt(H_key_cur, key_tilt_rad, free_init, half_extent, focal_px,
+                              options.homography_noise_px * static_cast<double>(1 << finest_level),
+                              options.estimate_floor_distance);
+  const double travel_mm = key_floor_distance_mm * held.t.norm();
+  const double step_mm = (T_key_prev.inverse() * detail::PlanarMotionToFloor(held, key_floor_distance_mm))
+                             .translation_mm()
+                             .norm();
+  const Eigen::Vector2d relative = detail::GatedRelativeTilt(
+      estimate, tilt_chain.ChangeSigma(travel_mm), options.relative_tilt_min_chi2, kMaxRelativeTiltPriorChi2,
+      prev_tilt_rad - key_tilt_rad, tilt_chain.ChangeSigma(step_mm));
+  if (relative.isZero(0.0)) return held;
+  detail::PlanarMotion gated_init = estimate.motion;
+  gated_init.tilt_cur_rad = key_tilt_rad + relative;
+  return detail::FitPlanarMotion(H_key_cur, key_tilt_rad, gated_init, half_extent, focal_px,
+                                 options.estimate_floor_distance, /*estimate_tilt=*/false);
+}
+
 void FrameTracker::Impl::MoveKeyFeaturesToCurrent(const SE2& T_key_cur) {
   // The keyframe's features that lie in the current view, in the current cam frame. Descriptor rows are copied
   // into one of a ring of buffers: a consumer may keep a shallow copy of the previous frame's features (cv::Mat
@@ -780,8 +815,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     SE2 T_direct;
     detail::PlanarMotion motion;
     if (aligned.success) {
-      motion = detail::FitPlanarMotion(aligned.H_cur_key.inverse(), key_tilt_rad, init, half_extent, focal_px,
-                                       options.estimate_floor_distance, options.estimate_tilt);
+      motion = FrameMotion(aligned.H_cur_key.inverse(), init, 1);
       T_direct = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
       const double d_mm = motion.sigma * key_floor_distance_mm;
       const bool plausible =
@@ -998,6 +1032,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
       return Overlap(T) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
     };
     const bool dense = switch_ahead(T_key_cur) || (!from_direct && lost_frames == 0);
+    int finest_level = dense ? 0 : 1;  // of the homography measured (its noise, FrameMotion)
     detail::PhotometricAligner::Result aligned =
         dense ? aligner.Align(H_init, 0, 0) : aligner.Align(H_init, from_direct ? 1 : kDirectCoarsestLevel, 1);
     if (!dense && aligned.success) {
@@ -1005,15 +1040,16 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
           detail::FitPlanarMotion(aligned.H_cur_key.inverse(), key_tilt_rad, init, half_extent, focal_px,
                                   options.estimate_floor_distance, options.estimate_tilt),
           key_floor_distance_mm);
-      if (switch_ahead(T_check)) aligned = aligner.Align(aligned.H_cur_key, 0, 0);
+      if (switch_ahead(T_check)) {
+        aligned = aligner.Align(aligned.H_cur_key, 0, 0);
+        finest_level = 0;
+      }
     }
     result.timing.photometric_ms += watch.ms();
     result.photometric_rms = aligned.rms;
     if (aligned.success) {
       const Eigen::Matrix3d H_key_cur = aligned.H_cur_key.inverse();
-      const detail::PlanarMotion motion =
-          detail::FitPlanarMotion(H_key_cur, key_tilt_rad, init, half_extent, focal_px,
-                                  options.estimate_floor_distance, options.estimate_tilt);
+      const detail::PlanarMotion motion = FrameMotion(H_key_cur, init, finest_level);
       const SE2 T_photo = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
       const double correction_px = difference_px(T_photo, T_key_cur);
       const double d_mm = motion.sigma * key_floor_distance_mm;

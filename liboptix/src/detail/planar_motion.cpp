@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -101,6 +102,64 @@ PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vect
   const Residuals r = residuals(p);
   out.rms_px = focal_px * std::sqrt(r.squaredNorm() / m);
   return out;
+}
+
+RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                     const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                                     double homography_noise_px, bool estimate_scale) {
+  constexpr int m = kHomographyGridSize * kHomographyGridSize;
+  using Residuals = Eigen::Matrix<double, 2 * m, 1>;
+  HomographyGrid samples, targets;
+  SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
+  const Eigen::Matrix3d G_key = TiltHomography(tilt_key_rad);
+  auto residuals = [&](const Params& p) {
+    const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(p)) * TiltHomography(p.tail<2>()).transpose();
+    Residuals r;
+    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = ApplyHomography(H, samples[k]) - targets[k];
+    return r;
+  };
+  Params p;
+  p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
+  bool free[6] = {true, estimate_scale, true, true, true, true};
+  const Eigen::Matrix<double, 6, 6> A = GaussNewtonFixedSize(residuals, free, 1e-6, 12, 1e-12, &p);
+  RelativeTiltEstimate out;
+  out.motion = FromParams(p);
+  out.motion.rms_px = focal_px * std::sqrt(residuals(p).squaredNorm() / m);
+  out.relative_rad = out.motion.tilt_cur_rad - tilt_key_rad;
+  // Marginal information of the tilt: Schur complement of the other parameters (held ones have unit rows and no
+  // coupling), grid residuals in noise units.
+  const Eigen::Matrix4d A_oo = A.topLeftCorner<4, 4>();
+  const Eigen::Matrix<double, 4, 2> A_or = A.topRightCorner<4, 2>();
+  const double scale = focal_px / homography_noise_px;
+  out.information = scale * scale * (A.bottomRightCorner<2, 2>() - A_or.transpose() * A_oo.ldlt().solve(A_or));
+  out.chi2 = out.relative_rad.dot(out.information * out.relative_rad);
+  if (!p.allFinite() || !out.information.allFinite() || !std::isfinite(out.chi2)) {
+    out.relative_rad.setZero();
+    out.information.setZero();
+    out.chi2 = 0.0;
+  }
+  return out;
+}
+
+Eigen::Vector2d GatedRelativeTilt(const RelativeTiltEstimate& estimate, double prior_sigma_rad, double min_chi2,
+                                  double max_prior_chi2, const Eigen::Vector2d& previous_rad, double step_sigma_rad) {
+  if (!(estimate.chi2 >= min_chi2) || !(prior_sigma_rad > 0.0)) return Eigen::Vector2d::Zero();
+  if (std::isinf(prior_sigma_rad)) return estimate.relative_rad;
+  // Plausible under the prior: r ~ N(0, prior^2 I + information^-1) for a wobble, and r - previous ~
+  // N(0, step^2 I + information^-1) (the wobble is smooth along the path); far beyond either the homography
+  // measured something else (an occluder or a second motion pulling the alignment).
+  const Eigen::Matrix2d noise = estimate.information.inverse();
+  const auto beyond = [&](const Eigen::Vector2d& r, double sigma) {
+    const Eigen::Matrix2d spread = sigma * sigma * Eigen::Matrix2d::Identity() + noise;
+    return !(r.dot(spread.ldlt().solve(r)) <= max_prior_chi2);
+  };
+  if (beyond(estimate.relative_rad, prior_sigma_rad) ||
+      beyond(estimate.relative_rad - previous_rad, std::max(step_sigma_rad, 0.0)))
+    return Eigen::Vector2d::Zero();
+  // Posterior mean: (I + P)^-1 I r with the prior information P = Id / prior_sigma^2.
+  const Eigen::Matrix2d posterior =
+      estimate.information + Eigen::Matrix2d::Identity() / (prior_sigma_rad * prior_sigma_rad);
+  return posterior.ldlt().solve(estimate.information * estimate.relative_rad);
 }
 
 SE2 PlanarMotionToFloor(const PlanarMotion& motion, double floor_distance_key_mm) {

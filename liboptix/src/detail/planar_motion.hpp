@@ -93,6 +93,34 @@ PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vect
                              const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
                              bool estimate_scale, bool estimate_tilt);
 
+/// The frame's tilt relative to the keyframe's, w_cur - w_key, from the data alone (FitPlanarMotion with the tilt
+/// free) and its information: the 2x2 inverse covariance of the relative tilt with theta, sigma and t marginalised
+/// (Schur complement of the fit's normal matrix), for homography_noise_px of noise on each grid point, rad^-2.
+/// chi2 = relative^T information relative: ~2 (chi-square, 2 degrees of freedom) where the frame's tilt equals the
+/// keyframe's, large where the perspective row measures a relative tilt beyond its noise.
+struct RelativeTiltEstimate {
+  PlanarMotion motion;                                      ///< the fit with the frame's tilt free
+  Eigen::Vector2d relative_rad = Eigen::Vector2d::Zero();   ///< motion.tilt_cur_rad - tilt_key_rad
+  Eigen::Matrix2d information = Eigen::Matrix2d::Zero();    ///< rad^-2
+  double chi2 = 0.0;
+};
+RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                     const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                                     double homography_noise_px, bool estimate_scale);
+
+/// The relative tilt a frame's motion is measured with (frame_tracker.cpp, every frame): zero unless the data make
+/// it significant (estimate.chi2 >= min_chi2), then the posterior mean under the prior N(0, prior_sigma_rad^2 I)
+/// (the wobble change expected since the keyframe, KeyframeTiltChain::ChangeSigma; +infinity: the data alone,
+/// <= 0: zero). Zero too where it is implausible as a wobble: beyond max_prior_chi2 of N(0, prior^2 I +
+/// information^-1), or of N(previous_rad, step_sigma_rad^2 I + information^-1) (previous_rad: the relative tilt
+/// the previous frame was measured with; step_sigma_rad: the wobble change expected over the frame step; the
+/// wobble is smooth along the path): an occluder or a second motion pulling the alignment makes the perspective
+/// row large and jumpy. Zero is what a frame pair on a floor that does not wobble gets: the fitted relative tilt is then
+/// noise (~1e-4 rad, d * 1e-4 of view shift, over the 0.02 px pair tolerance), while the wobble's own (up to
+/// ~5e-3 rad between keyframe and frame) is far beyond it.
+Eigen::Vector2d GatedRelativeTilt(const RelativeTiltEstimate& estimate, double prior_sigma_rad, double min_chi2,
+                                  double max_prior_chi2, const Eigen::Vector2d& previous_rad, double step_sigma_rad);
+
 /// Metric floor motion p_key = T_key_cur p_cur from the nadir-view similarity and the keyframe height.
 SE2 PlanarMotionToFloor(const PlanarMotion& motion, double floor_distance_key_mm);
 /// Inverse of PlanarMotionToFloor for sigma = 1 (initial guesses from a floor motion).
