@@ -321,3 +321,53 @@ TEST_CASE("FrameTrackerOptions validates the tilt walk", "[keyframe_tilt]") {
   CHECK_FALSE(options.IsValid(&error));
   CHECK(error.find("tilt_walk_deg_per_sqrt_m") != std::string::npos);
 }
+
+TEST_CASE("The per-frame relative tilt is used only where the data make it significant and plausible",
+          "[keyframe_tilt]") {
+  using optix::detail::FitRelativeTilt;
+  using optix::detail::GatedRelativeTilt;
+  using optix::detail::RelativeTiltEstimate;
+  const Eigen::Vector2d tilt_key = Eigen::Vector2d(0.05, -0.03) * kDeg;
+  const Eigen::Vector2d none = Eigen::Vector2d::Zero();
+  // A wobble of 0.1 deg between keyframe and frame: recovered, beyond its noise (~0.015 deg per axis here).
+  PlanarMotion truth = Motion(3.0, 1.0, 0.15, -0.1, 0.0, 0.0);
+  truth.tilt_cur_rad = tilt_key + Eigen::Vector2d(0.1, -0.06) * kDeg;
+  PlanarMotion init = truth;
+  init.tilt_cur_rad = tilt_key;
+  const RelativeTiltEstimate wobble =
+      FitRelativeTilt(ModelHomography(truth, tilt_key), tilt_key, init, kHalfExtent, kFocalPx, 0.05, true);
+  CHECK((wobble.relative_rad - (truth.tilt_cur_rad - tilt_key)).norm() < 1e-4 * kDeg);
+  CHECK(wobble.chi2 > 40.0);
+  const double sigma_rad = 1.0 / std::sqrt(0.5 * wobble.information.trace());
+  CHECK(sigma_rad > 0.001 * kDeg);
+  CHECK(sigma_rad < 0.03 * kDeg);
+  // Data alone (infinite prior): used as fitted; under a broad prior nearly so; under a tight one implausible.
+  CHECK((GatedRelativeTilt(wobble, HUGE_VAL, 13.8, 13.8, none, HUGE_VAL) - wobble.relative_rad).norm() == 0.0);
+  const Eigen::Vector2d broad = GatedRelativeTilt(wobble, 0.15 * kDeg, 13.8, 13.8, none, 0.15 * kDeg);
+  CHECK((broad - wobble.relative_rad).norm() < 0.01 * wobble.relative_rad.norm());
+  CHECK(GatedRelativeTilt(wobble, 0.01 * kDeg, 13.8, 13.8, none, 0.15 * kDeg).isZero(0.0));
+  // A jump from the previous frame's relative tilt beyond the wobble change over the frame step: not a wobble.
+  CHECK(GatedRelativeTilt(wobble, 0.15 * kDeg, 13.8, 13.8, -wobble.relative_rad, 0.005 * kDeg).isZero(0.0));
+  CHECK_FALSE(GatedRelativeTilt(wobble, 0.15 * kDeg, 13.8, 13.8, wobble.relative_rad, 0.005 * kDeg).isZero(0.0));
+  // No relative tilt and homography noise at its nominal level (0.05 px at the grid points): below the gate.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.05 / kFocalPx);
+  PlanarMotion flat = truth;
+  flat.tilt_cur_rad = tilt_key;
+  int passed = 0;
+  for (int trial = 0; trial < 50; ++trial) {
+    Eigen::Matrix3d H = ModelHomography(flat, tilt_key);
+    Eigen::Matrix3d E = Eigen::Matrix3d::Zero();
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 3; ++c) E(r, c) = noise(rng) * (c == 2 ? 1.0 : 2.0);
+    H += E;
+    const RelativeTiltEstimate flat_fit = FitRelativeTilt(H, tilt_key, init, kHalfExtent, kFocalPx, 0.05, true);
+    passed += GatedRelativeTilt(flat_fit, 0.15 * kDeg, 13.8, 13.8, none, 0.15 * kDeg).isZero(0.0) ? 0 : 1;
+  }
+  CHECK(passed <= 2);
+  optix::FrameTrackerOptions options;
+  std::string error;
+  options.relative_tilt_min_chi2 = -1.0;
+  CHECK_FALSE(options.IsValid(&error));
+  CHECK(error.find("relative_tilt_min_chi2") != std::string::npos);
+}
