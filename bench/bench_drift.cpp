@@ -66,7 +66,8 @@
 //   realistic[wobble].
 // --variants "anchored tilt-on anchored+tilt-on": extra optix trackers on the same frames, rows "optix:<variant>"
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
-//   off; kftilt-off: estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
+//   off; reltilt-on: estimate_relative_tilt on (per-frame relative tilt, significance-gated); kftilt-off:
+//   estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
 //   off; raw-chain: floor_chain_filter off).
 // --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
 //   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost, the tracker's floor distance and the true
