@@ -79,52 +79,57 @@ void SampleHomographyGrid(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2
   }
 }
 
-PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
-                             const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
-                             bool estimate_scale, bool estimate_tilt) {
-  // Fixed sizes throughout: this runs once per tracked frame and must not allocate (tests/test_hot_path_alloc).
+namespace {
+
+// Gauss-Newton fit of G_key * S(p) * G(tilt_cur)^T to H_key_cur on the homography grid over half_extent, from init,
+// with the parameters whose free[] entry is false held. Sets *p and *rms_px (grid rms in pixels); returns the normal
+// matrix at the solution. Fixed sizes throughout: this runs once per tracked frame and must not allocate
+// (tests/test_hot_path_alloc).
+Eigen::Matrix<double, 6, 6> FitGridMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                          const PlanarMotion& init, const Eigen::Vector2d& half_extent,
+                                          double focal_px, const bool (&free)[6], Params* p, double* rms_px) {
   constexpr int m = kHomographyGridSize * kHomographyGridSize;
   using Residuals = Eigen::Matrix<double, 2 * m, 1>;
   HomographyGrid samples, targets;
   SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
   const Eigen::Matrix3d G_key = TiltHomography(tilt_key_rad);
-  auto residuals = [&](const Params& p) {
-    const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(p)) * TiltHomography(p.tail<2>()).transpose();
+  auto residuals = [&](const Params& q) {
+    const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(q)) * TiltHomography(q.tail<2>()).transpose();
     Residuals r;
     for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = ApplyHomography(H, samples[k]) - targets[k];
     return r;
   };
+  *p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
+  const Eigen::Matrix<double, 6, 6> A = GaussNewtonFixedSize(residuals, free, 1e-6, 12, 1e-12, p);
+  *rms_px = focal_px * std::sqrt(residuals(*p).squaredNorm() / m);
+  return A;
+}
+
+}  // namespace
+
+PlanarMotion FitPlanarMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                             const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                             bool estimate_scale, bool estimate_tilt) {
+  const bool free[6] = {true, estimate_scale, true, true, estimate_tilt, estimate_tilt};
   Params p;
-  p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
-  bool free[6] = {true, estimate_scale, true, true, estimate_tilt, estimate_tilt};
-  GaussNewtonFixedSize(residuals, free, 1e-6, 12, 1e-12, &p);
+  double rms_px = 0.0;
+  FitGridMotion(H_key_cur, tilt_key_rad, init, half_extent, focal_px, free, &p, &rms_px);
   PlanarMotion out = FromParams(p);
-  const Residuals r = residuals(p);
-  out.rms_px = focal_px * std::sqrt(r.squaredNorm() / m);
+  out.rms_px = rms_px;
   return out;
 }
 
 RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
                                      const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
                                      double homography_noise_px, bool estimate_scale) {
-  constexpr int m = kHomographyGridSize * kHomographyGridSize;
-  using Residuals = Eigen::Matrix<double, 2 * m, 1>;
-  HomographyGrid samples, targets;
-  SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
-  const Eigen::Matrix3d G_key = TiltHomography(tilt_key_rad);
-  auto residuals = [&](const Params& p) {
-    const Eigen::Matrix3d H = G_key * SimilarityHomography(FromParams(p)) * TiltHomography(p.tail<2>()).transpose();
-    Residuals r;
-    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = ApplyHomography(H, samples[k]) - targets[k];
-    return r;
-  };
+  const bool free[6] = {true, estimate_scale, true, true, true, true};
   Params p;
-  p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
-  bool free[6] = {true, estimate_scale, true, true, true, true};
-  const Eigen::Matrix<double, 6, 6> A = GaussNewtonFixedSize(residuals, free, 1e-6, 12, 1e-12, &p);
+  double rms_px = 0.0;
+  const Eigen::Matrix<double, 6, 6> A =
+      FitGridMotion(H_key_cur, tilt_key_rad, init, half_extent, focal_px, free, &p, &rms_px);
   RelativeTiltEstimate out;
   out.motion = FromParams(p);
-  out.motion.rms_px = focal_px * std::sqrt(residuals(p).squaredNorm() / m);
+  out.motion.rms_px = rms_px;
   out.relative_rad = out.motion.tilt_cur_rad - tilt_key_rad;
   // Marginal information of the tilt: Schur complement of the other parameters (held ones have unit rows and no
   // coupling), grid residuals in noise units.
