@@ -25,16 +25,7 @@ bool FloorBoardOptions::IsValid(std::string* error) const {
 FloorBoardResult CalibrateFloorBoard(const std::vector<CalibrationImage>& images, const CameraCalibration& camera,
                                      const FloorBoardOptions& options) {
   FloorBoardResult result;
-  std::string error;
-  if (!options.IsValid(&error)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    result.message = "invalid options: " + error;
-    return result;
-  }
-  if (!detail::CheckCalibratedImages(images, camera, &result.message)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    return result;
-  }
+  if (!detail::CheckStepInputs(options, images, camera, &result)) return result;
   const FloorCamera lens = detail::LensCamera(camera);
   std::vector<Eigen::Vector3d> model;
   for (int j = 0; j < options.detection.rows; ++j) {

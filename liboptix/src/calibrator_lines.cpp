@@ -116,16 +116,7 @@ double LineFitRmse(const std::vector<Eigen::Vector2d>& points) {
 LineCheckResult CheckStraightLines(const std::vector<CalibrationImage>& images, const CameraCalibration& camera,
                                    const LineCheckOptions& options) {
   LineCheckResult result;
-  std::string error;
-  if (!options.IsValid(&error)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    result.message = "invalid options: " + error;
-    return result;
-  }
-  if (!detail::CheckCalibratedImages(images, camera, &result.message)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    return result;
-  }
+  if (!detail::CheckStepInputs(options, images, camera, &result)) return result;
   const FloorCamera lens = detail::LensCamera(camera);
   std::vector<double> before, after;
   for (const CalibrationImage& image : images) {

@@ -229,16 +229,7 @@ ScaleTargetDetection DetectScaleTarget(const cv::Mat& image, const ScaleTargetOp
 ScaleResult CalibrateScale(const std::vector<CalibrationImage>& images, const CameraCalibration& camera,
                            const ScaleTargetOptions& options) {
   ScaleResult result;
-  std::string error;
-  if (!options.IsValid(&error)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    result.message = "invalid options: " + error;
-    return result;
-  }
-  if (!detail::CheckCalibratedImages(images, camera, &result.message)) {
-    result.status = CalibrationStatus::kInvalidInput;
-    return result;
-  }
+  if (!detail::CheckStepInputs(options, images, camera, &result)) return result;
   const FloorCamera lens = detail::LensCamera(camera);
   const double s = options.target_side_mm;
   // The square's corners in target coordinates, in the same turning sense as AngularOrder in the image (the

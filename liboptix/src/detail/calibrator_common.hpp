@@ -33,6 +33,24 @@ bool CheckIntrinsics(const CameraCalibration& camera, std::string* message);
 bool CheckCalibratedImages(const std::vector<CalibrationImage>& images, const CameraCalibration& camera,
                            std::string* message);
 
+/// The checks that open every floor-geometry step: options.IsValid (message "invalid options: ...") and then
+/// CheckCalibratedImages. On failure sets result->status = kInvalidInput and result->message, returns false.
+template <typename Options, typename Result>
+bool CheckStepInputs(const Options& options, const std::vector<CalibrationImage>& images,
+                     const CameraCalibration& camera, Result* result) {
+  std::string error;
+  if (!options.IsValid(&error)) {
+    result->status = CalibrationStatus::kInvalidInput;
+    result->message = "invalid options: " + error;
+    return false;
+  }
+  if (!CheckCalibratedImages(images, camera, &result->message)) {
+    result->status = CalibrationStatus::kInvalidInput;
+    return false;
+  }
+  return true;
+}
+
 /// Pose of a plane (model points with z = 0, mm) from their distorted pixels: rays through the exact inverse
 /// lens model, cv::solvePnP (IPPE, then Levenberg-Marquardt). Writes R_optical_model, t_optical_model_mm and the
 /// pixel RMS of the reprojection. False when a pixel is outside the invertible lens region or the solve fails.
