@@ -437,7 +437,7 @@ int main(int argc, char** argv) {
   struct Summary {
     std::string pattern, texture, condition;
     int runs = 0;
-    double trans[2] = {0.0, 0.0}, envelope[2] = {0.0, 0.0}, revisit[2] = {-1.0, -1.0}, wave = 0.0;
+    double trans[2] = {0.0, 0.0}, envelope[2] = {0.0, 0.0}, revisit[2] = {-1.0, -1.0}, wave = 0.0, leg_wave = 0.0;
     double leg[2] = {0.0, 0.0}, leg_rot[2] = {0.0, 0.0}, max_mm[2] = {0.0, 0.0};
     int leg_runs = 0, leg_rot_runs = 0;
     int lost[2] = {0, 0};
@@ -646,6 +646,8 @@ int main(int argc, char** argv) {
                 sum.wave += FloorWaveBound(cam_path_mm, height_mm, optix_keyframes, calibration.floor_distance_mm,
                                            args.floor_window_mm, e.path_length_mm)
                                 .estimator_pct;
+                sum.leg_wave += LegWaveBoundPct(cam_path_mm, height_mm, optix_keyframes, calibration.floor_distance_mm,
+                                                args.floor_window_mm, legs, false);
               }
             }
           }
@@ -665,8 +667,8 @@ int main(int argc, char** argv) {
       "\n| pattern | texture | condition | seeds | optix drift %% | thesis drift %% | thesis / optix | optix envelope %% | "
       "thesis envelope %% | thesis / optix (envelope) | optix leg %% | thesis leg %% | thesis / optix (leg) | "
       "max mm optix / thesis | thesis / optix (max) | leg rot %% optix / thesis | revisit mm optix / thesis | "
-      "wave bound %% | lost optix / thesis |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "wave bound %% | thesis / wave bound (final, leg) | lost optix / thesis |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (Summary& sum : summaries) {
     const double n = std::max(1, sum.runs);
     for (int m = 0; m < 2; ++m) {
@@ -684,13 +686,22 @@ int main(int argc, char** argv) {
     char revisit[48] = "-", wave[32] = "-";
     if (sum.revisit[0] >= 0.0 && sum.revisit[1] >= 0.0)
       std::snprintf(revisit, sizeof(revisit), "%.3f / %.3f", sum.revisit[0], sum.revisit[1]);
-    if (sum.has_wave) std::snprintf(wave, sizeof(wave), "%.4f", sum.wave / n);
+    // thesis / wave bound: the largest thesis / optix ratio a tracker at the floor-distance estimator's physical
+    // floor could show on these frames (below 10x: the 10x target is out of reach of any estimator of this kind).
+    char ideal[48] = "-";
+    if (sum.has_wave) {
+      std::snprintf(wave, sizeof(wave), "%.4f", sum.wave / n);
+      const double leg_wave = sum.leg_wave / n;
+      char leg_ratio[24] = "-";
+      if (sum.leg_runs > 0 && leg_wave > 0.0) std::snprintf(leg_ratio, sizeof(leg_ratio), "%.1fx", sum.leg[1] / leg_wave);
+      std::snprintf(ideal, sizeof(ideal), "%.1fx, %s", sum.trans[1] / std::max(sum.wave / n, 1e-9), leg_ratio);
+    }
     std::printf("| %s | %s | %s | %d | %.4f | %.4f | %.1fx | %.4f | %.4f | %.1fx | %s | %.3f / %.3f | %.1fx | %s | %s | %s "
-                "| %d / %d |\n",
+                "| %s | %d / %d |\n",
                 sum.pattern.c_str(), sum.texture.c_str(), sum.condition.c_str(), sum.runs, sum.trans[0], sum.trans[1],
                 sum.trans[1] / std::max(sum.trans[0], 1e-9), sum.envelope[0], sum.envelope[1],
                 sum.envelope[1] / std::max(sum.envelope[0], 1e-9), leg, sum.max_mm[0], sum.max_mm[1],
-                sum.max_mm[1] / std::max(sum.max_mm[0], 1e-9), leg_rot, revisit, wave, sum.lost[0], sum.lost[1]);
+                sum.max_mm[1] / std::max(sum.max_mm[0], 1e-9), leg_rot, revisit, wave, ideal, sum.lost[0], sum.lost[1]);
   }
   if (trace != nullptr) std::fclose(trace);
   std::printf("\nRun time: %.0f s\n",
