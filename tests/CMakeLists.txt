@@ -69,6 +69,8 @@ optix_add_test(test_switch_check SOURCES test_switch_check.cpp LIBS optix optix_
 # Content fixed in the image (drape, sheet, hot spots) masked out of the tracker (issue 4).
 optix_add_test(test_static_region_mask SOURCES test_static_region_mask.cpp LIBS optix optix_sim)
 target_include_directories(test_static_region_mask PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
+optix_add_test(test_photometric_dense_view SOURCES test_photometric_dense_view.cpp LIBS optix)
+target_include_directories(test_photometric_dense_view PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 # bench/update_results.sh's splice logic on fake benchmark output (bash + coreutils only).
 add_test(NAME test_update_results COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_update_results.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(test_update_results PROPERTIES TIMEOUT 300 LABELS bench)

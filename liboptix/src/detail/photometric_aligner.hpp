@@ -67,6 +67,10 @@ struct PhotometricAlignerOptions {
   /// Iterations and convergence threshold (that level's px) on each pyramid level.
   int pyramid_max_iterations = 12;
   double pyramid_epsilon_px = 2e-3;
+  /// Build the dense level-0 set at each level-0 Align from the blocks that can land in that frame's view (the
+  /// same results as the whole set: less work where part of the keyframe has left the view, as at a keyframe
+  /// switch); false: every block, at SetTemplate*.
+  bool compact_dense_set = true;
 };
 
 class PhotometricAligner {
@@ -83,8 +87,9 @@ class PhotometricAligner {
   /// The same template from the frame given to the last PrepareFrame (its pyramid and, when built, its normalized
   /// level 0 are taken over instead of recomputed). Precondition: that image is the keyframe and still unchanged.
   void SetTemplateFromFrame(const Eigen::Vector2d& center_px, double focal_px);
-  bool has_template() const { return !levels_[0].x.empty(); }
-  /// Template pixels on a level (0 = dense level-0 set).
+  bool has_template() const { return has_template_; }
+  /// Template pixels on a level (0 = dense level-0 set: the blocks built for the last level-0 Align, those that
+  /// can land in its frame's view; 0 before the first).
   int num_template_pixels(int level = 0) const { return static_cast<int>(levels_[level].x.size()); }
 
   struct Result {
@@ -93,7 +98,7 @@ class PhotometricAligner {
     Eigen::Matrix3d H_cur_key = Eigen::Matrix3d::Identity();
     int iterations = 0;        ///< on the finest level aligned
     int num_pixels = 0;        ///< template pixels that landed in the valid current view (finest level)
-    int num_template_pixels = 0;  ///< template pixels of the finest level
+    int num_template_pixels = 0;  ///< template pixels of the finest level (level 0: those built for this view)
     double rms = 0.0;          ///< RMS photometric residual, grey levels (finest level)
     double inlier_fraction = 0.0;  ///< share of used pixels below the Huber threshold (finest level)
     int num_inliers = 0;       ///< used pixels below the Huber threshold (finest level)
@@ -175,6 +180,7 @@ class PhotometricAligner {
     std::array<std::vector<int>, kLevels> row_lo, row_hi;  // mask rows as intervals (RowIntervals, .cpp)
     cv::Mat norm_mask_f;                // kNormLevel, float 0/1
     cv::Mat norm_den;                   // kNormLevel, normalized-convolution denominator
+    cv::Mat mask0_integral;             // integral image of mask[0] (CV_32S): the dense set's view test
   };
   struct Image {  // one image (template or frame) in pyramid form
     std::array<cv::Mat, kLevels> level;  // [0]: 8-bit source view; [1..]: 8-bit pyrDown
@@ -190,8 +196,13 @@ class PhotometricAligner {
                        std::vector<float>* levels_sample) const;  // the same with the caller's scratch
   void EnsureSmooth0(Image* image);
   double LocalMean(const Image& image, double u0, double v0) const;
-  void BuildTemplate();  // all levels from key_
-  void BuildDenseTemplate();
+  void BuildTemplate();  // all levels from key_ (level 0: its inputs only, the set is built by Align)
+  void PrepareDenseTemplate();  // the dense set's inputs: key_.smooth0 and the unusable mask bad0_
+  // The dense set: the blocks whose pixels can land in the frame's view under view_H (with kDenseMarginPx), or
+  // every block (view_H null). Same pixels, values and order as the full set's, less the blocks left out.
+  void BuildDenseTemplate(const Eigen::Matrix3d* view_H);
+  void PrepareDenseLevel(const Eigen::Matrix3d& H);  // before a level-0 alignment starting at H
+  bool DenseViewLeft(const Eigen::Matrix3d& H) const;  // an iterate moved too far for the compacted set
   void BuildTemplateLevel(int level);
   bool AlignLevel(int level, int max_iterations, double epsilon_px, Eigen::Matrix3d* H, Result* result);
 
@@ -205,6 +216,17 @@ class PhotometricAligner {
   // SetTemplate workspace.
   cv::Mat saturated_, hot_, g2_rows_;  // g2_rows_: squared gradients of one block row (BuildTemplateLevel)
   cv::Mat bad0_, g2_rows0_;  // level 0 (BuildDenseTemplate): kept apart so no keyframe reallocates them
+  // bad0_: the keyframe's level-0 pixels that are never selected (saturated or hot spot, 3x3; the excluded region
+  // as it was at SetTemplate*), kept with key_.smooth0 until the next template. dense_: which dense set is built.
+  struct DenseState {
+    bool built = false;      // levels_[0] holds a set for this template
+    bool full = false;       // ... with every block (valid for any view)
+    bool left_view = false;  // AlignLevel stopped: an iterate left the set's margin
+    std::array<Eigen::Vector2d, 9> guard_key_px, guard_start_px;  // guard points (keyframe px), under the start H
+  };
+  DenseState dense_;
+  std::vector<unsigned char> block_keep_;  // BuildDenseTemplate: blocks of one block row kept
+  bool has_template_ = false;
   std::vector<std::pair<float, cv::Point>> candidates_;
   std::vector<float> levels_sample_;
   std::vector<std::uint16_t> pyramid_row_;
