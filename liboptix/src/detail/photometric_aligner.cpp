@@ -303,11 +303,12 @@ class BlockSelection {
 // Squared gradient of row v of an image (float or 8-bit) at u in [1, cols - 1), central differences
 // d/du I = (I(u+1) - I(u-1)) / 2: the values cv::Sobel(ksize 1, scale 0.5) gives, bit for bit (both round the
 // difference once and halve it exactly), in one vectorizable pass without the two gradient images. A pixel whose
-// valid is 0 or bad is not 0 gets -1 (below any threshold g2 >= min_g2 >= 0). g2[0] and g2[cols - 1] are not set.
+// valid is 0 or bad is not 0 gets -1 (below any threshold g2 >= min_g2 >= 0). Columns [begin, end), within
+// [1, cols - 1); the others are not set.
 template <typename T>
 void SquaredGradientRow(const T* up, const T* row, const T* down, const unsigned char* valid,
-                        const unsigned char* bad, int cols, float* g2) {
-  for (int u = 1; u + 1 < cols; ++u) {
+                        const unsigned char* bad, int begin, int end, float* g2) {
+  for (int u = begin; u < end; ++u) {
     const float gx = 0.5f * (static_cast<float>(row[u + 1]) - static_cast<float>(row[u - 1]));
     const float gy = 0.5f * (static_cast<float>(down[u]) - static_cast<float>(up[u]));
     const float g = gx * gx + gy * gy;
@@ -347,7 +348,6 @@ void RowIntervals(const cv::Mat& mask, std::vector<int>* lo, std::vector<int>* h
     }
   }
 }
-
 // The k-th smallest of the non-negative values (k < size): the value std::nth_element places at k, found by one
 // histogram pass over the values' top bits (exponent and two mantissa bits, which order non-negative doubles; a
 // quarter octave per bucket between 2^-20 and 2^12, the ends open) and a selection among those of the k-th value's
@@ -372,6 +372,7 @@ double KthSmallestNonNegative(std::vector<double>* values, std::size_t k) {
   std::nth_element(values->begin(), kth, end);
   return *kth;
 }
+
 
 }  // namespace
 
@@ -399,6 +400,7 @@ void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
     }
   }
   for (int l = 0; l < kLevels; ++l) RowIntervals(geometry_.mask[l], &geometry_.row_lo[l], &geometry_.row_hi[l]);
+  cv::integral(geometry_.mask[0], geometry_.mask0_integral, CV_32S);
   geometry_.mask[kNormLevel].convertTo(geometry_.norm_mask_f, CV_32F, 1.0 / 255.0);
   const int r = std::max(1, static_cast<int>(std::lround(options_.normalization_radius_px / 4.0)));
   cv::Mat tmp, once;
@@ -493,19 +495,74 @@ double PhotometricAligner::LocalMean(const Image& image, double u0, double v0) c
   return (1.0 - fv) * ((1.0 - fu) * a + fu * b) + fv * ((1.0 - fu) * c + fu * d);
 }
 
-void PhotometricAligner::BuildDenseTemplate() {
+// The dense level-0 set is built per level-0 alignment, only from the blocks whose pixels can land in the frame's
+// view (issue 8: at a keyframe switch about a third of the keyframe has left the view; neither the build nor the
+// iterations touch it). A template pixel is used only where its four bilinear neighbours are valid, so one whose
+// start position under the start homography is more than kDenseMarginPx - 1 px from every valid pixel is never used
+// while the iterates move the pixels by less than that: leaving its block out changes no sum (the kept pixels keep
+// their order). AlignLevel checks the iterates' displacement from the set's start at nine points spanning the
+// keyframe (an almost affine field between two nearby homographies: its maximum is at the rectangle's corners) and
+// stops at kDenseGuardPx, less than half the margin; Align then reruns the level on the full set from the same
+// start. Either way the results are those of the full set, bit for bit. A later alignment on the same template
+// reuses the set while its start passes the same test.
+constexpr int kDenseMarginPx = 10;
+constexpr double kDenseGuardPx = 4.0;
+
+void PhotometricAligner::PrepareDenseTemplate() {
+  TemplateLevel& t = levels_[0];
+  t.x.clear();
+  t.y.clear();
+  t.value.clear();
+  t.jacobian.clear();
+  dense_ = DenseState();
+  EnsureSmooth0(&key_);
+  const cv::Mat& key_rectified = key_.level[0];
+  const int rows = key_rectified.rows, cols = key_rectified.cols;
+  // The first template: the dense set's buffers at their largest, written now (as when the whole set was built
+  // here), so that the first level-0 alignment does not take their page faults.
+  const int block = options_.block_px;
+  const std::size_t most = static_cast<std::size_t>(rows / block + 1) * static_cast<std::size_t>(cols / block + 1) *
+                           static_cast<std::size_t>(options_.pixels_per_block);
+  if (t.x.capacity() < most) {
+    t.x.assign(most, 0.0);
+    t.y.assign(most, 0.0);
+    t.value.assign(most, 0.0f);
+    t.jacobian.assign(most, Eigen::Matrix<double, 8, 1>::Zero());
+    t.SizeWorkspace();
+    t.x.clear();
+    t.y.clear();
+    t.value.clear();
+    t.jacobian.clear();
+  }
+  // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot
+  // (-1) in the normalized one: those bad pixels, dilated by 3x3 (the selection loop stays one pixel inside the
+  // image, so the border never matters).
+  cv::compare(key_rectified, cv::Scalar(options_.saturation_level), bad0_, cv::CMP_GE);
+  cv::compare(key_.smooth0, cv::Scalar(0.0), hot_, cv::CMP_LT);
+  cv::bitwise_or(bad0_, hot_, bad0_);
+  cv::dilate(bad0_, bad0_, cv::Mat());
+  // The excluded region as it is now (its owner may change it before the dense set is built).
+  if (!excluded_.empty()) {
+    for (int v = 1; v + 1 < rows; ++v) {
+      const unsigned char* ex = excluded_.ptr<unsigned char>(std::min(ExcludedIndex(v), excluded_.rows - 1));
+      unsigned char* bad = bad0_.ptr<unsigned char>(v);
+      for (int u = 1; u + 1 < cols; ++u)
+        if (ex[std::min(ExcludedIndex(u), excluded_.cols - 1)]) bad[u] = 255;
+    }
+  }
+}
+
+void PhotometricAligner::BuildDenseTemplate(const Eigen::Matrix3d* view_H) {
   // Level 0: the session-1 selection on the normalized full-resolution keyframe, unchanged.
   TemplateLevel& t = levels_[0];
   t.x.clear();
   t.y.clear();
   t.value.clear();
   t.jacobian.clear();
-  EnsureSmooth0(&key_);
-  const cv::Mat& key_rectified = key_.level[0];
   const cv::Mat& valid_mask = geometry_.mask[0];
   const cv::Mat& smooth = key_.smooth0;
   const int block = options_.block_px;
-  const int rows = key_rectified.rows, cols = key_rectified.cols;
+  const int rows = smooth.rows, cols = smooth.cols;
   const float min_g2 = static_cast<float>(options_.min_gradient * options_.min_gradient);
   // At most pixels_per_block per block: reserved once (a growing vector of 64-byte rows copies megabytes).
   const std::size_t most = static_cast<std::size_t>(rows / block + 1) * static_cast<std::size_t>(cols / block + 1) *
@@ -514,29 +571,73 @@ void PhotometricAligner::BuildDenseTemplate() {
   t.y.reserve(most);
   t.value.reserve(most);
   t.jacobian.reserve(most);
-  // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot
-  // (-1) in the normalized one: those bad pixels, dilated by 3x3 (the selection loop stays one pixel inside the
-  // image, so the border never matters).
-  cv::compare(key_rectified, cv::Scalar(options_.saturation_level), bad0_, cv::CMP_GE);
-  cv::compare(smooth, cv::Scalar(0.0), hot_, cv::CMP_LT);
-  cv::bitwise_or(bad0_, hot_, bad0_);
-  cv::dilate(bad0_, bad0_, cv::Mat());
-  // Squared gradients of one block row at a time (-1: not a candidate), then the per-block selection on them.
+  const double cx = center_px_.x(), cy = center_px_.y(), f = focal_px_;
+  // Level-0 frame position of keyframe pixel (x, y) under H; false near the horizon.
+  const auto warp = [&](const Eigen::Matrix3d& H, double x, double y, Eigen::Vector2d* p) {
+    const double xn = (x - cx) / f, yn = (y - cy) / f;
+    const double wz = H(2, 0) * xn + H(2, 1) * yn + H(2, 2);
+    if (!(wz > 1e-9)) return false;
+    *p = Eigen::Vector2d(cx + f * (H(0, 0) * xn + H(0, 1) * yn + H(0, 2)) / wz,
+                         cy + f * (H(1, 0) * xn + H(1, 1) * yn + H(1, 2)) / wz);
+    return p->allFinite();
+  };
+  dense_.built = true;
+  dense_.full = view_H == nullptr;
+  dense_.left_view = false;
+  if (view_H) {
+    int g = 0;
+    for (const double y : {0.0, 0.5 * (rows - 1), rows - 1.0})
+      for (const double x : {0.0, 0.5 * (cols - 1), cols - 1.0}) {
+        dense_.guard_key_px[g] = Eigen::Vector2d(x, y);
+        if (!warp(*view_H, x, y, &dense_.guard_start_px[g])) dense_.full = true;
+        ++g;
+      }
+  }
+  // Whether block [x0, x1] x [y0, y1] can reach the view: a valid pixel within kDenseMarginPx of the bounding box
+  // of its corners' images (the image of the block, a convex quadrilateral, lies inside it).
+  const cv::Mat& integral = geometry_.mask0_integral;
+  const auto in_view = [&](int x0, int y0, int x1, int y1) {
+    double ua = std::numeric_limits<double>::max(), ub = -ua, va = ua, vb = -ua;
+    for (const int y : {y0, y1})
+      for (const int x : {x0, x1}) {
+        Eigen::Vector2d p;
+        if (!warp(*view_H, x, y, &p)) return true;  // near the horizon: kept (AlignLevel decides)
+        ua = std::min(ua, p.x()), ub = std::max(ub, p.x()), va = std::min(va, p.y()), vb = std::max(vb, p.y());
+      }
+    const double u0 = std::floor(ua) - kDenseMarginPx, u1 = std::ceil(ub) + kDenseMarginPx;
+    const double v0 = std::floor(va) - kDenseMarginPx, v1 = std::ceil(vb) + kDenseMarginPx;
+    if (u1 < 0.0 || v1 < 0.0 || u0 > cols - 1.0 || v0 > rows - 1.0) return false;
+    const int ia = u0 < 0.0 ? 0 : static_cast<int>(u0), ib = u1 > cols - 1.0 ? cols - 1 : static_cast<int>(u1);
+    const int ja = v0 < 0.0 ? 0 : static_cast<int>(v0), jb = v1 > rows - 1.0 ? rows - 1 : static_cast<int>(v1);
+    const int sum = integral.at<int>(jb + 1, ib + 1) - integral.at<int>(ja, ib + 1) - integral.at<int>(jb + 1, ia) +
+                    integral.at<int>(ja, ia);
+    return sum > 0;
+  };
+  const bool compact = !dense_.full;
+  // Squared gradients of one block row at a time (-1: not a candidate; only the kept blocks' columns), then the
+  // per-block selection on them.
   g2_rows0_.create(block, cols, CV_32F);
+  block_keep_.assign(static_cast<std::size_t>(cols / block + 1), 1);
   BlockSelection selection(options_.pixels_per_block, &candidates_);
   for (int by = 1; by + 1 < rows; by += block) {
     const int y_end = std::min(by + block, rows - 1);
-    for (int v = by; v < y_end; ++v) {
-      float* g2 = g2_rows0_.ptr<float>(v - by);
-      SquaredGradientRow(smooth.ptr<float>(v - 1), smooth.ptr<float>(v), smooth.ptr<float>(v + 1),
-                         valid_mask.ptr<unsigned char>(v), bad0_.ptr<unsigned char>(v), cols, g2);
-      if (!excluded_.empty()) {
-        const unsigned char* ex = excluded_.ptr<unsigned char>(std::min(ExcludedIndex(v), excluded_.rows - 1));
-        for (int u = 1; u + 1 < cols; ++u)
-          if (ex[std::min(ExcludedIndex(u), excluded_.cols - 1)]) g2[u] = -1.0f;
+    int u_begin = 1, u_end = cols - 1;
+    if (compact) {
+      u_begin = cols, u_end = 0;
+      for (int bx = 1, b = 0; bx + 1 < cols; bx += block, ++b) {
+        const int x_end = std::min(bx + block, cols - 1);
+        const bool keep = in_view(bx, by, x_end - 1, y_end - 1);
+        block_keep_[static_cast<std::size_t>(b)] = keep;
+        if (keep) u_begin = std::min(u_begin, bx), u_end = std::max(u_end, x_end);
       }
+      if (u_begin >= u_end) continue;
     }
-    for (int bx = 1; bx + 1 < cols; bx += block) {
+    for (int v = by; v < y_end; ++v)
+      SquaredGradientRow(smooth.ptr<float>(v - 1), smooth.ptr<float>(v), smooth.ptr<float>(v + 1),
+                         valid_mask.ptr<unsigned char>(v), bad0_.ptr<unsigned char>(v), u_begin, u_end,
+                         g2_rows0_.ptr<float>(v - by));
+    for (int bx = 1, b = 0; bx + 1 < cols; bx += block, ++b) {
+      if (!block_keep_[static_cast<std::size_t>(b)]) continue;
       selection.Clear();
       const int x_end = std::min(bx + block, cols - 1);
       for (int v = by; v < y_end; ++v) {
@@ -556,6 +657,30 @@ void PhotometricAligner::BuildDenseTemplate() {
     }
   }
   t.SizeWorkspace();
+}
+
+void PhotometricAligner::PrepareDenseLevel(const Eigen::Matrix3d& H) {
+  dense_.left_view = false;
+  if (dense_.built && (dense_.full || !DenseViewLeft(H))) return;  // the set built serves this start too
+  if (!options_.compact_dense_set) {
+    BuildDenseTemplate(nullptr);
+    return;
+  }
+  BuildDenseTemplate(&H);
+  if (levels_[0].x.empty()) BuildDenseTemplate(nullptr);  // nothing in view: the full set (fails as before)
+}
+
+bool PhotometricAligner::DenseViewLeft(const Eigen::Matrix3d& H) const {
+  const double cx = center_px_.x(), cy = center_px_.y(), f = focal_px_;
+  for (std::size_t g = 0; g < dense_.guard_key_px.size(); ++g) {
+    const double xn = (dense_.guard_key_px[g].x() - cx) / f, yn = (dense_.guard_key_px[g].y() - cy) / f;
+    const double wz = H(2, 0) * xn + H(2, 1) * yn + H(2, 2);
+    if (!(wz > 1e-9)) return true;
+    const Eigen::Vector2d p(cx + f * (H(0, 0) * xn + H(0, 1) * yn + H(0, 2)) / wz,
+                            cy + f * (H(1, 0) * xn + H(1, 1) * yn + H(1, 2)) / wz);
+    if (!((p - dense_.guard_start_px[g]).norm() < kDenseGuardPx)) return true;
+  }
+  return false;
 }
 
 void PhotometricAligner::TemplateLevel::Add(double xn, double yn, float intensity, double gu, double gv) {
@@ -615,7 +740,7 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
       float* g2 = g2_rows_.ptr<float>(v - by);
       SquaredGradientRow(source.ptr<unsigned char>(v - 1), source.ptr<unsigned char>(v),
                          source.ptr<unsigned char>(v + 1), mask.ptr<unsigned char>(v),
-                         saturated_.ptr<unsigned char>(v), cols, g2);
+                         saturated_.ptr<unsigned char>(v), 1, cols - 1, g2);
       if (!excluded_.empty()) {
         const unsigned char* ex =
             excluded_.ptr<unsigned char>(std::min(ExcludedIndex(scale * v), excluded_.rows - 1));
@@ -677,10 +802,12 @@ void PhotometricAligner::SetTemplateFromFrame(const Eigen::Vector2d& center_px, 
 }
 
 void PhotometricAligner::BuildTemplate() {
-  BuildDenseTemplate();
+  PrepareDenseTemplate();
+  if (!options_.compact_dense_set) BuildDenseTemplate(nullptr);
   for (int l = 1; l <= levels_used_; ++l) BuildTemplateLevel(l);
   for (int l = levels_used_ + 1; l < kLevels; ++l) levels_[l].x.clear();
   key_.level[0] = cv::Mat();  // the caller's buffer is not needed any more
+  has_template_ = true;
 }
 
 void PhotometricAligner::PrepareMask(const cv::Mat& valid_mask) {
@@ -751,6 +878,11 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   result->num_template_pixels = n;
 
   for (int it = 0; it < max_iterations; ++it) {
+    // The view-compacted dense set holds every pixel an iterate can use only while it stays near the start.
+    if (level == 0 && !dense_.full && DenseViewLeft(H)) {
+      dense_.left_view = true;
+      return false;
+    }
     result->iterations = it + 1;
     // Sample the current frame at the warped template points.
     int count = 0;
@@ -922,11 +1054,22 @@ PhotometricAligner::Result PhotometricAligner::Align(const Eigen::Matrix3d& H_in
   offset_ = 0.0;
   Eigen::Matrix3d H = result.H_cur_key;
   for (int level = coarsest; level >= finest; --level) {
+    if (level == 0) PrepareDenseLevel(H);
     if (levels_[level].x.empty()) continue;
     Result level_result;
     const bool dense = level == 0;
-    const bool ok = AlignLevel(level, dense ? options_.max_iterations : options_.pyramid_max_iterations,
-                               dense ? options_.epsilon_px : options_.pyramid_epsilon_px, &H, &level_result);
+    const double gain_start = gain_, offset_start = offset_;
+    const Eigen::Matrix3d H_start = H;
+    bool ok = AlignLevel(level, dense ? options_.max_iterations : options_.pyramid_max_iterations,
+                         dense ? options_.epsilon_px : options_.pyramid_epsilon_px, &H, &level_result);
+    if (dense && dense_.left_view) {  // an iterate left the compacted set's margin: the full set, same start
+      BuildDenseTemplate(nullptr);
+      gain_ = gain_start;
+      offset_ = offset_start;
+      H = H_start;
+      level_result = Result();
+      ok = AlignLevel(level, options_.max_iterations, options_.epsilon_px, &H, &level_result);
+    }
     level_result.H_cur_key = H;
     level_result.gain = gain_;
     level_result.offset = offset_;
