@@ -68,6 +68,8 @@ struct RecordedFrame {
   SE2 T_odom_base;
   TrackStatus status = TrackStatus::kOk;
   TrackPath path = TrackPath::kNone;  // the FrameTracker's path this frame (direct / features)
+  TrackTiming timing;                 // the FrameTracker's stage times this frame (wall ms)
+  bool keyframe_switched = false;     // the FrameTracker took this frame as its new keyframe
   TimestampNs t_ns = 0;
   std::string command;  // applied after the frame: "save", "target"
 };
@@ -146,6 +148,8 @@ std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, con
     f.T_odom_base = accumulator.T_world_base();
     f.status = track.status;
     f.path = track.timing.path;
+    f.timing = track.timing;
+    f.keyframe_switched = track.keyframe_changed;
     f.t_ns = t_ns;
     if (k == 2) f.command = "save";
     if (k == 60) f.command = "target";
@@ -166,6 +170,7 @@ constexpr int kNumKinds = sizeof(kKinds) / sizeof(kKinds[0]);
 struct KindTimes {
   std::vector<double> closer_ms, frame_cpu_ms, frame_wall_ms;
   std::vector<double> feature_path_cpu_ms, feature_path_wall_ms;  // ordinary frames only: those on the feature path
+  std::vector<std::size_t> frames;  // the drive's frames of this kind (first replay)
 };
 
 void ReplayDrive(const CameraCalibration& calibration, const std::vector<RecordedFrame>& frames,
@@ -191,6 +196,7 @@ void ReplayDrive(const CameraCalibration& calibration, const std::vector<Recorde
       else if (closer.map().size() > map_before) kind = 2;
       else if ((i + 1) % static_cast<std::size_t>(closer.options().loop_check_interval_frames) == 0) kind = 1;
       (*by_kind)[kind].closer_ms.push_back(ms);
+      if (r == 0) (*by_kind)[kind].frames.push_back(i);
       (*by_kind)[kind].frame_cpu_ms.push_back(track_ms[i] + ms);
       (*by_kind)[kind].frame_wall_ms.push_back(track_wall_ms[i] + wall_ms);
       if (kind == 0 && f.path == TrackPath::kFeatures) {
@@ -388,6 +394,7 @@ int main(int argc, char** argv) {
     std::vector<std::vector<KindTimes>> results;
     std::vector<std::vector<double>> track_ms(2), track_wall_ms(2);
     std::vector<double> features(2);
+    std::vector<std::string> relocalization_breakdown;
     for (int c = 0; c < 2; ++c) {
       std::fprintf(stderr, "rendering and tracking %d frames at %dx%d...\n", kDriveFrames, calibrations[c].image_width,
                    calibrations[c].image_height);
@@ -399,6 +406,20 @@ int main(int argc, char** argv) {
       std::vector<KindTimes> by_kind;
       ReplayDrive(calibrations[c], frames, track_ms[c], track_wall_ms[c], repeats, &by_kind);
       results.push_back(by_kind);
+      // Where a relocalization frame's time goes: the FrameTracker's stages on it (wall ms, recorded once).
+      std::string line = std::to_string(calibrations[c].image_width) + "x" + std::to_string(calibrations[c].image_height) + ":";
+      for (std::size_t i : by_kind[7].frames) {
+        const TrackTiming& t = frames[i].timing;
+        char cell[256];
+        std::snprintf(cell, sizeof(cell),
+                      " frame %zu: Track %.2f = detect %.2f + match %.2f + fit %.2f + photometric %.2f + keyframe %.2f + "
+                      "rest %.2f%s;",
+                      i, t.total_ms, t.detect_ms, t.match_ms, t.fit_ms, t.photometric_ms, t.keyframe_ms,
+                      t.total_ms - t.detect_ms - t.match_ms - t.fit_ms - t.photometric_ms - t.keyframe_ms,
+                      frames[i].keyframe_switched ? " (keyframe switch)" : "");
+        line += cell;
+      }
+      relocalization_breakdown.push_back(line);
     }
     std::printf("<!-- bench_loop -->\n");
     std::printf("LoopCloser::Process per frame kind, thread CPU ms (median / max, count over %d replays of a %d-frame "
@@ -455,6 +476,9 @@ int main(int argc, char** argv) {
         std::printf("\n");
       }
     }
+    std::printf("\nRelocalization frames, FrameTracker::Track stages (wall ms, TrackResult::timing; the rest of the "
+                "frame is LoopCloser::Process, table above):\n");
+    for (const std::string& line : relocalization_breakdown) std::printf("- %s\n", line.c_str());
     std::printf("\n");
     std::fflush(stdout);
   }
