@@ -68,7 +68,7 @@
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
 //   off; reltilt-on: estimate_relative_tilt on (per-frame relative tilt, significance-gated); kftilt-off:
 //   estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
-//   off; raw-chain: floor_chain_filter off).
+//   off; raw-chain: floor_chain_filter off; sync-switch: deferred_keyframe_frames = 0).
 // --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
 //   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost, the tracker's floor distance and the true
 //   one at the camera, mm) for error analysis.
@@ -142,7 +142,7 @@ std::vector<std::string> Split(const std::string& text) {
 }
 
 constexpr const char* kVariantWords =
-    "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain";
+    "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain, sync-switch";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
 // False on an unknown word.
@@ -169,6 +169,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->mask_fixed_in_image = false;  // no fixed-in-image mask (detail/static_region_mask)
     } else if (word == "raw-chain") {
       options->floor_chain_filter = false;  // floor-distance chain: each switch's ratio as measured
+    } else if (word == "sync-switch") {
+      options->deferred_keyframe_frames = 0;  // every keyframe switch synchronous (no deferred candidate)
     } else {
       return false;
     }

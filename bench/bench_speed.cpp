@@ -253,6 +253,7 @@ struct RunStats {
   std::vector<double> cpu_stage1_ms, cpu_stage2_direct_ms;
   int frames = 0, direct = 0, lost = 0, keyframes = 0;
   double wall_s = 0.0, cpu_s = 0.0;  // remap + track only (single thread); whole run (pipelined)
+  double worker_cpu_s = 0.0;  // pipelined: the tracker's keyframe worker (TrackTiming::keyframe_worker_cpu_ms)
   double final_error_mm = 0.0;
 };
 
@@ -261,11 +262,12 @@ struct Consumer {
   FrameTracker tracker;
   PoseAccumulator accumulator;
   LoopCloser closer;
-  Consumer(const CameraCalibration& calibration, TrackerMode mode, bool direct = true)
-      : tracker(calibration, [mode, direct] {
+  Consumer(const CameraCalibration& calibration, TrackerMode mode, bool direct = true, bool keyframe_worker = false)
+      : tracker(calibration, [mode, direct, keyframe_worker] {
           FrameTrackerOptions o;
           o.mode = mode;
           o.direct_tracking = direct;
+          o.keyframe_worker = keyframe_worker;
           return o;
         }()),
         accumulator([&] {
@@ -296,6 +298,7 @@ struct Consumer {
     stats->fit += r.timing.fit_ms;
     stats->photometric += r.timing.photometric_ms;
     stats->keyframe += r.timing.keyframe_ms;
+    stats->worker_cpu_s += 1e-3 * r.timing.keyframe_worker_cpu_ms;
     stats->track += r.timing.total_ms;
     ++stats->frames;
     if (r.timing.path == TrackPath::kDirect) ++stats->direct;
@@ -364,7 +367,9 @@ RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
 }
 
 RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
-  Consumer consumer(seq.calibration, mode);
+  // The deferred keyframe switches' work on the tracker's worker thread (FrameTrackerOptions::keyframe_worker; the
+  // same results as inline), its CPU time counted on the rectify thread's core below.
+  Consumer consumer(seq.calibration, mode, /*direct=*/true, /*keyframe_worker=*/true);
   RunStats stats;
   constexpr int kSlots = 3;
   std::vector<cv::Mat> slots(kSlots);
@@ -430,7 +435,8 @@ RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
   producer.join();
   stats.cpu_stage1_ms = stage1_ms;
   stats.wall_s = Seconds(t_start, std::chrono::steady_clock::now());
-  stats.cpu_s = std::max(producer_cpu, consumer_cpu);  // the busier stage bounds the throughput
+  // The busier core bounds the throughput: the track thread, or the rectify thread plus the keyframe worker.
+  stats.cpu_s = std::max(producer_cpu + stats.worker_cpu_s, consumer_cpu);
   stats.final_error_mm = consumer.FinalErrorMm(seq);
   return stats;
 }
@@ -508,7 +514,9 @@ int main(int argc, char** argv) {
   }
   std::printf("\nEnd to end (remap + track; decode and loop closure excluded): frames/s on one thread (wall clock "
               "and thread CPU time) and pipelined on two threads (rectify thread -> track thread, which also runs "
-              "the loop closer; CPU: the busier thread), frame-to-pose latency, and optix / thesis frames/s.\n\n");
+              "the loop closer; optix: deferred keyframe switches on the tracker's keyframe worker; CPU: the busier "
+              "core, the track thread or the rectify thread plus the keyframe worker), frame-to-pose latency, and "
+              "optix / thesis frames/s.\n\n");
   std::printf("| size | mode | frames/s 1 thread | frames/s 1 thread CPU | frames/s 2 threads | frames/s 2 threads "
               "CPU | latency median ms | latency p99 ms | pipelined latency median ms | optix / thesis 1 thread | "
               "optix / thesis 2 threads |\n");

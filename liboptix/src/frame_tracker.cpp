@@ -20,9 +20,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <future>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
+
+#include <time.h>  // clock_gettime (thread CPU time of the keyframe worker)
 
 namespace optix {
 
@@ -78,6 +81,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
     return fail("photometric_normalization_radius_px must be in 0..200");
   if (!(keyframe_min_overlap > 0.0 && keyframe_min_overlap < 1.0)) return fail("keyframe_min_overlap must be in (0, 1)");
   if (keyframe_min_inliers < 0) return fail("keyframe_min_inliers must be >= 0");
+  if (deferred_keyframe_frames < 0 || deferred_keyframe_frames > 10)
+    return fail("deferred_keyframe_frames must be in 0..10");
   if (!(floor_estimate_leak >= 0.0 && floor_estimate_leak <= 1.0)) return fail("floor_estimate_leak must be in [0, 1]");
   if (!(std::isfinite(floor_mean_window_mm) && floor_mean_window_mm >= 0.0))
     return fail("floor_mean_window_mm must be >= 0");
@@ -135,6 +140,42 @@ class Stopwatch {
 };
 
 }  // namespace
+
+namespace detail {
+
+// A deferred keyframe switch (FrameTracker::Impl, "Deferred keyframe switch"): the candidate frame and the tracker
+// state at it (inputs, copied at the candidate), and what the switch work measured on it (outputs).
+struct KeyframeJob {
+  // Inputs.
+  bool from_half = false;        // Track / TrackHalf: raw frame + half-resolution rectification; else rectified
+  cv::Mat raw, half, rectified;  // rectified: the job's full-resolution rectification when from_half
+  cv::Mat excluded_copy, excluded;  // the fixed-in-image mask at the candidate (excluded empty: none active)
+  int excluded_level = 0;
+  cv::Mat check_mask;  // the warp check's full-resolution valid mask (fixed while the job is pending)
+  SE2 T_direct;        // the candidate's direct result (keyframe -> candidate) and its homography H_cur_key
+  Eigen::Matrix3d H_direct = Eigen::Matrix3d::Identity();
+  SE2 T_key_prev;      // tracker state before the candidate
+  double prev_floor_distance_mm = 0.0;
+  Eigen::Vector2d prev_tilt_rad = Eigen::Vector2d::Zero();
+  double reference_zncc = 0.0;
+  // Outputs.
+  bool measured = false;  // features fitted, level 0 aligned, new template built (else: switch synchronously)
+  FrameFeatures features;
+  std::vector<FeatureMatch> matches;
+  RigidFitResult fit;
+  std::string second_motion;  // SecondMotion's reason (empty: none)
+  PlanarMotion init;          // the feature fit's planar motion (FrameMotion's start)
+  PhotometricAligner::Result aligned;
+  WarpAgreement agreement;
+  cv::Mat key_image, check_tmp;  // the candidate smoothed for the warp check: the new keyframe's key_image
+  WarpAgreementWorkspace check_workspace;
+  double cpu_ms = 0.0;  // thread CPU time of RunJob
+  // At the adoption (JobAcceptable): the refined motion of the candidate in the old keyframe.
+  PlanarMotion refined_motion;
+  SE2 T_refined;
+};
+
+}  // namespace detail
 
 struct FrameTracker::Impl {
   CameraCalibration calibration;
@@ -230,6 +271,8 @@ struct FrameTracker::Impl {
     reference_zncc = 0.0;
     static_mask.Reset();
     check_full_stale = check_half_stale = true;
+    DropJob();
+    force_switch = false;
   }
 
   // A tracked frame is offered to the fixed-in-image statistics (it becomes a sample once most of the view changed
@@ -313,11 +356,51 @@ struct FrameTracker::Impl {
   TrackResult TrackThesis(const cv::Mat& rectified, TimestampNs t_ns);
   void MakeKeyframe(const cv::Mat& rectified, double floor_distance_mm, const Eigen::Vector2d& tilt_rad);
   double Overlap(const SE2& T_key_cur) const;
-  double InlierCoverage(const std::vector<FeatureMatch>& matches, const std::vector<int>& inliers) const;
+  double InlierCoverage(const FrameFeatures& features, const std::vector<FeatureMatch>& matches,
+                        const std::vector<int>& inliers) const;
   Eigen::Vector3d FloorNormalCam(const Eigen::Vector2d& tilt_rad) const;
   detail::PlanarMotion FrameMotion(const Eigen::Matrix3d& H_key_cur, const detail::PlanarMotion& init,
                                    int finest_level) const;
   void MoveKeyFeaturesToCurrent(const SE2& T_key_cur);
+  // Photometric initial guess in the keyframe (normalized homography cur <- key, H_cur_key) for a floor motion
+  // guess, with the previous frame's floor distance and tilt.
+  Eigen::Matrix3d HomographyGuess(const SE2& T_key_cur_guess, double prev_floor_mm, const Eigen::Vector2d& prev_tilt,
+                                  detail::PlanarMotion* init) const;
+  // Largest image displacement between two floor motions of the keyframe view, px (translation + yaw at the
+  // view's corner).
+  double DifferencePx(const SE2& a, const SE2& b) const;
+  // Two motions in one view: the matches RANSAC left out hold a second rigid motion of comparable support (a
+  // moving textured object, half the view sliding). The fitted motion may follow either, or the photometric
+  // refinement a compromise: not a confident pose. Returns the degraded reason, empty when none.
+  std::string SecondMotion(const FrameFeatures& features, const std::vector<FeatureMatch>& matches,
+                           const RigidFitResult& fit, const RigidFitOptions& fit_options) const;
+
+  // Keyframe switch, steps 4 and 5 (called by the feature path's switch and by AdoptJob).
+  struct SwitchGeometry {
+    double cur_floor_distance_mm = 0.0;  // this frame's floor distance and tilt (the joint fit's where accepted)
+    Eigen::Vector2d cur_tilt_rad = Eigen::Vector2d::Zero();
+    std::optional<detail::JointTiltFit> tilt_fit;  // accepted joint fit (its posterior feeds the tilt chain)
+    double cur_log_ratio_var = -1.0;  // variance of log(cur / key floor distance) where a fit gave it (< 0: unknown)
+  };
+  void SwitchTiltFit(const Eigen::Matrix3d& refined_H_key_cur, const detail::PlanarMotion& refined_motion,
+                     const SE2& T_key_cur, SwitchGeometry* g);
+  double SwitchChains(const SwitchGeometry& g, double key_travel_mm, Eigen::Vector2d* key_tilt);
+
+  // Deferred keyframe switch (options.deferred_keyframe_frames; section "Deferred keyframe switch" below).
+  std::unique_ptr<detail::KeyframeJob> job;  // the candidate's inputs and results (buffers reused switch to switch)
+  std::unique_ptr<detail::PhotometricAligner> job_aligner;  // the job's: a copy of the old template, then the new
+  bool job_pending = false;
+  int job_frames = 0;         // frames tracked since the candidate
+  bool force_switch = false;  // the feature path switches on this frame (a dropped candidate's fallback)
+  std::future<void> job_future;  // keyframe_worker: the running job
+  bool CanDefer() const;
+  void StartJob(const cv::Mat& rectified, const SE2& T_direct, const Eigen::Matrix3d& H_cur_key_direct,
+                const SE2& T_key_prev_before, double prev_floor_before, const Eigen::Vector2d& prev_tilt_before);
+  void RunJob();
+  void DropJob();
+  bool JobAcceptable();
+  void AdoptJob(TrackResult* result);
+  ~Impl() { DropJob(); }
 };
 
 FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrackerOptions& options) {
@@ -344,6 +427,11 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
     // aligner's level masks and normalization denominator; about 60 ms of CPU at 1288x964), computed here instead.
     s.extractor.PrepareMask(s.rectifier->valid_mask().size(), s.rectifier->valid_mask());
     if (options.photometric_refinement) s.aligner.PrepareMask(s.photometric_mask);
+    if (options.photometric_refinement && options.deferred_keyframe_frames > 0) {
+      s.job = std::make_unique<detail::KeyframeJob>();
+      s.job_aligner = std::make_unique<detail::PhotometricAligner>(Impl::AlignerOptions(options));
+      s.job_aligner->PrepareMask(s.photometric_mask);
+    }
     s.half_mask.create((s.photometric_mask.rows + 1) / 2, (s.photometric_mask.cols + 1) / 2, CV_8UC1);
     for (int v = 0; v < s.half_mask.rows; ++v)
       for (int u = 0; u < s.half_mask.cols; ++u)
@@ -687,6 +775,25 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
                                  options.estimate_floor_distance, /*estimate_tilt=*/false);
 }
 
+Eigen::Matrix3d FrameTracker::Impl::HomographyGuess(const SE2& T_key_cur_guess, double prev_floor_mm,
+                                                    const Eigen::Vector2d& prev_tilt,
+                                                    detail::PlanarMotion* init) const {
+  *init = detail::FloorToPlanarMotion(T_key_cur_guess, key_floor_distance_mm);
+  init->sigma = prev_floor_mm / key_floor_distance_mm;
+  // With the frame's tilt not estimated it is held at the keyframe's (no relative tilt within a keyframe): the
+  // previous frame's tilt is the old keyframe's fit, and holding it against a new keyframe tilt would build a
+  // fixed relative tilt into every frame of the keyframe (a yaw bias of ~(t . dw) / 2, keyframe_tilt.hpp).
+  init->tilt_cur_rad = options.estimate_tilt ? prev_tilt : key_tilt_rad;
+  const Eigen::Matrix3d H_key_cur_init = detail::TiltHomography(key_tilt_rad) * detail::SimilarityHomography(*init) *
+                                         detail::TiltHomography(init->tilt_cur_rad).transpose();
+  return Eigen::Matrix3d(H_key_cur_init.inverse());
+}
+
+double FrameTracker::Impl::DifferencePx(const SE2& a, const SE2& b) const {
+  return (a.translation_mm() - b.translation_mm()).norm() / rectifier->mm_per_px() +
+         std::abs(WrapAngleRad(a.yaw_rad() - b.yaw_rad())) * focal_px * half_extent.norm();
+}
+
 void FrameTracker::Impl::MoveKeyFeaturesToCurrent(const SE2& T_key_cur) {
   // The keyframe's features that lie in the current view, in the current cam frame. Descriptor rows are copied
   // into one of a ring of buffers: a consumer may keep a shallow copy of the previous frame's features (cv::Mat
@@ -745,14 +852,14 @@ double FrameTracker::Impl::Overlap(const SE2& T_key_cur) const {
   return total > 0 ? static_cast<double>(shared) / total : 0.0;
 }
 
-double FrameTracker::Impl::InlierCoverage(const std::vector<FeatureMatch>& matches,
+double FrameTracker::Impl::InlierCoverage(const FrameFeatures& features, const std::vector<FeatureMatch>& matches,
                                           const std::vector<int>& inliers) const {
   // Grid cells holding at least one inlier, over the cells that hold any valid floor.
   const cv::Mat& mask = rectifier->valid_mask();
   const int gc = options.features.grid_cols, gr = options.features.grid_rows;
   std::vector<char> has_inlier(static_cast<std::size_t>(gc * gr), 0);
   for (int i : inliers) {
-    const cv::Point2f& pt = cur_features.keypoints_px[matches[i].query].pt;
+    const cv::Point2f& pt = features.keypoints_px[matches[i].query].pt;
     const int cx = std::clamp(static_cast<int>(pt.x * gc / mask.cols), 0, gc - 1);
     const int cy = std::clamp(static_cast<int>(pt.y * gr / mask.rows), 0, gr - 1);
     has_inlier[static_cast<std::size_t>(cy * gc + cx)] = 1;
@@ -769,6 +876,256 @@ double FrameTracker::Impl::InlierCoverage(const std::vector<FeatureMatch>& match
   return valid_cells > 0 ? static_cast<double>(covered) / valid_cells : 0.0;
 }
 
+std::string FrameTracker::Impl::SecondMotion(const FrameFeatures& features, const std::vector<FeatureMatch>& matches,
+                                             const RigidFitResult& fit, const RigidFitOptions& fit_options) const {
+  if (!(options.max_second_motion_support > 0.0 && matches.size() >= fit.inliers.size() + options.min_inliers))
+    return std::string();
+  std::vector<char> is_inlier(matches.size(), 0);
+  for (int i : fit.inliers) is_inlier[static_cast<std::size_t>(i)] = 1;
+  std::vector<Eigen::Vector2d> a, b;
+  for (std::size_t i = 0; i < matches.size(); ++i) {
+    if (is_inlier[i]) continue;
+    a.push_back(key_features.points_cam_mm[matches[i].train]);
+    b.push_back(features.points_cam_mm[matches[i].query]);
+  }
+  const RigidFitResult second = FitRigid2DRobust(a, b, fit_options);
+  const double support = static_cast<double>(second.inliers.size()) / static_cast<double>(fit.inliers.size());
+  const double apart_px = second.success ? DifferencePx(second.T_a_b, fit.T_a_b) : 0.0;
+  if (second.success && support >= options.max_second_motion_support && apart_px > 2.0 * options.ransac_threshold_px)
+    return "a second motion in view (" + std::to_string(second.inliers.size()) + " matches vs " +
+           std::to_string(fit.inliers.size()) + ", " + std::to_string(apart_px) + " px apart)";
+  return std::string();
+}
+
+void FrameTracker::Impl::SwitchTiltFit(const Eigen::Matrix3d& refined_H_key_cur,
+                                       const detail::PlanarMotion& refined_motion, const SE2& T_key_cur,
+                                       SwitchGeometry* g) {
+  // Step 4 of a keyframe switch: the absolute tilts of the keyframe and of this frame, fitted jointly to the
+  // refined homography (keyframe_tilt.hpp). The new keyframe starts from that fit's tilt and distance; this
+  // frame's motion stays the one measured with the keyframe's tilt (the joint fit's absolute-tilt noise,
+  // ~0.01 deg per pair, would move its yaw by ~0.003 deg), so a wrong tilt biases one keyframe, not the chain.
+  if (!options.estimate_keyframe_tilt) return;
+  const double key_travel_mm = T_key_cur.translation_mm().norm();
+  // The relative tilt from the data alone: its excess over its noise measures how fast the floor wobbles here
+  // (the walk's rate, KeyframeTiltChain::AddInnovation), which sets the prior of the fit below.
+  const detail::JointTiltFit data_only = detail::FitPlanarMotionJointTilt(
+      refined_H_key_cur, tilt_chain.PriorFor(key_travel_mm, /*data_only=*/true), refined_motion, half_extent,
+      focal_px, options.homography_noise_px, options.estimate_floor_distance);
+  if (data_only.success && data_only.motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg))
+    tilt_chain.AddInnovation(data_only, key_travel_mm);
+  const detail::JointTiltFit joint = detail::FitPlanarMotionJointTilt(
+      refined_H_key_cur, tilt_chain.PriorFor(key_travel_mm), refined_motion, half_extent, focal_px,
+      options.homography_noise_px, options.estimate_floor_distance);
+  // The relative tilt w_cur - w_key is fitted even with estimate_tilt off: the wobble changes over a keyframe
+  // step (~1e-3 rad at 0.15 deg wobble), and holding it at zero made w_cur = w_key, so the chained prior on
+  // w_key (its sigma shrinking every switch) froze the tilt estimate while the true tilt moved on; the frozen
+  // error then biased the yaw of every switch frame (~t . e / 2), 0.2 deg over 1750 mm straight. Its noise
+  // (~1e-4 rad, perspective row) enters only the next keyframe's tilt, not this frame's motion, weighed
+  // against the wobble change expected over the step (tilt_walk_deg_per_sqrt_m, keyframe_tilt.hpp).
+  const SE2 T_joint = detail::PlanarMotionToFloor(joint.motion, key_floor_distance_mm);
+  const double d_mm = joint.motion.sigma * key_floor_distance_mm;
+  const bool plausible = joint.success &&
+                         std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
+                         joint.motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg) &&
+                         DifferencePx(T_joint, T_key_cur) <= options.photometric_max_correction_px;
+  if (plausible) {
+    g->cur_floor_distance_mm = d_mm;
+    g->cur_log_ratio_var = joint.log_sigma_var;
+    g->cur_tilt_rad = joint.motion.tilt_cur_rad;
+    g->tilt_fit = joint;
+  }
+}
+
+double FrameTracker::Impl::SwitchChains(const SwitchGeometry& g, double key_travel_mm, Eigen::Vector2d* key_tilt) {
+  // Step 5 of a keyframe switch, the new keyframe's floor geometry. Floor distance: the chain (its step weighed by
+  // the fit's variance against the floor's rate of change) re-referenced to the calibration as the mean
+  // (floor_scale_estimator.hpp). Tilt: this frame's, pulled toward the calibrated mount (keyframe_tilt.hpp; else by
+  // floor_estimate_leak).
+  if (g.tilt_fit) {
+    tilt_chain.Update(g.tilt_fit->motion.tilt_cur_rad, g.tilt_fit->tilt_cur_cov);
+  } else {
+    tilt_chain.Predict(key_travel_mm);  // no tilt fit: the wobble's transition alone
+  }
+  const double leak = options.floor_estimate_leak;
+  *key_tilt = options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : Eigen::Vector2d((1.0 - leak) * g.cur_tilt_rad);
+  return floor_scale.AddKeyframe(g.cur_floor_distance_mm, key_travel_mm, g.cur_log_ratio_var);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Deferred keyframe switch (options.deferred_keyframe_frames, issue 8). A switch costs ~15x a direct frame
+// (features, the dense level-0 refinement, the new template); on the tracking thread it bounds a two-thread
+// pipeline's rate. So a direct frame k on which a switch is due (the overlap test) becomes the candidate: its
+// switch work runs as one job (RunJob, inline or on a worker thread) on copies of the frame and on what stays fixed
+// until the adoption (the keyframe's features, template, smoothed image, floor geometry: nothing changes them
+// while a job is pending: every path that would, the feature path, drops the job first). Frames k+1.. are
+// tracked against the old keyframe; frame k + deferred_keyframe_frames adopts the candidate (JobAcceptable: the
+// checks a switch frame passes on the feature path, on the tracker state at k; AdoptJob: steps 4-5 of a switch,
+// the new template swapped in, the frame's pose re-expressed in the new keyframe). Where the chain accumulates,
+// T_key_new of the new keyframe is the candidate's dense level-0 result, as for a synchronous switch.
+
+bool FrameTracker::Impl::CanDefer() const {
+  return job && aligner.has_template() && !key_image.empty() && !key_features.empty();
+}
+
+void FrameTracker::Impl::StartJob(const cv::Mat& rectified, const SE2& T_direct, const Eigen::Matrix3d& H_cur_key_direct,
+                                  const SE2& T_key_prev_before, double prev_floor_before,
+                                  const Eigen::Vector2d& prev_tilt_before) {
+  detail::KeyframeJob& j = *job;
+  j.from_half = half_raw != nullptr;
+  if (j.from_half) {
+    half_raw->copyTo(j.raw);
+    half_frame->copyTo(j.half);
+  } else {
+    rectified.copyTo(j.rectified);
+  }
+  j.excluded = cv::Mat();
+  if (options.mask_fixed_in_image && static_mask.active()) {
+    static_mask.mask().copyTo(j.excluded_copy);
+    j.excluded = j.excluded_copy;
+    j.excluded_level = static_mask.level();
+  }
+  j.check_mask = CheckMask(0);  // (built now if stale; no one rebuilds it while the job is pending)
+  j.T_direct = T_direct;
+  j.H_direct = H_cur_key_direct;
+  j.T_key_prev = T_key_prev_before;
+  j.prev_floor_distance_mm = prev_floor_before;
+  j.prev_tilt_rad = prev_tilt_before;
+  j.reference_zncc = reference_zncc;
+  job_pending = true;
+  job_frames = 0;
+  if (options.keyframe_worker) {
+    job_future = std::async(std::launch::async, [this] { RunJob(); });
+  } else {
+    RunJob();
+  }
+}
+
+void FrameTracker::Impl::RunJob() {
+  timespec c0{}, c1{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
+  detail::KeyframeJob& j = *job;
+  j.measured = false;
+  j.second_motion.clear();
+  detail::PhotometricAligner& w = *job_aligner;
+  const auto finish = [&] {
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+    j.cpu_ms = 1e3 * static_cast<double>(c1.tv_sec - c0.tv_sec) + 1e-6 * static_cast<double>(c1.tv_nsec - c0.tv_nsec);
+  };
+  // The feature path's steps 0-2 of a switch frame: features, guided matching around the direct result, RANSAC.
+  if (j.from_half) rectifier->Rectify(j.raw, &j.rectified);
+  extractor.ExtractFloor(*rectifier, j.rectified, &j.features);
+  detail::StaticRegionMask::FilterFeatures(j.excluded, j.excluded_level, &j.features);
+  RigidFitOptions fit_options;
+  fit_options.inlier_threshold_mm = options.ransac_threshold_px * rectifier->mm_per_px();
+  fit_options.max_iterations = options.ransac_max_iterations;
+  fit_options.min_inliers = options.min_inliers;
+  MatchOptions match_options;
+  match_options.ratio = options.ratio;
+  match_options.max_hamming = options.max_hamming;
+  match_options.search_radius_mm = options.guided_search_radius_mm;
+  j.matches = MatchFeatures(j.features, key_features, match_options, j.T_direct);
+  std::vector<Eigen::Vector2d> a, b;
+  a.reserve(j.matches.size());
+  b.reserve(j.matches.size());
+  for (const FeatureMatch& m : j.matches) {
+    a.push_back(key_features.points_cam_mm[m.train]);
+    b.push_back(j.features.points_cam_mm[m.query]);
+  }
+  j.fit = FitRigid2DRobust(a, b, fit_options);
+  if (!j.fit.success) return finish();
+  j.second_motion = SecondMotion(j.features, j.matches, j.fit, fit_options);
+  // Dense level 0 against the old keyframe (a copy of its template), from the direct result where it agrees with
+  // the feature fit.
+  Eigen::Matrix3d H_init = HomographyGuess(j.fit.T_a_b, j.prev_floor_distance_mm, j.prev_tilt_rad, &j.init);
+  if (DifferencePx(j.T_direct, j.fit.T_a_b) <= options.photometric_max_correction_px) H_init = j.H_direct;
+  w.CopyTemplateFrom(aligner);
+  w.SetExcludedRegion(j.excluded, j.excluded_level);
+  if (j.from_half) {
+    w.PrepareFrameLevel1(j.half, photometric_mask);
+    w.SetFrameLevel0(j.rectified);
+  } else {
+    w.PrepareFrame(j.rectified, photometric_mask);
+  }
+  j.aligned = w.Align(H_init, 0, 0);
+  if (!j.aligned.success) return finish();
+  // The warp check through the refined homography (as the feature path checks an accepted refinement), and the
+  // candidate's template.
+  detail::SmoothForCheck(j.rectified, &j.key_image, &j.check_tmp);
+  j.agreement = detail::MeasureWarpAgreement(key_image, j.key_image, j.check_mask, j.aligned.H_cur_key, principal_px,
+                                             focal_px, detail::WarpAgreementOptions{}, &j.check_workspace);
+  w.SetTemplateFromFrame(principal_px, focal_px);
+  j.measured = true;
+  finish();
+}
+
+void FrameTracker::Impl::DropJob() {
+  if (job_future.valid()) job_future.wait();  // (an exception of the dropped job is dropped with it)
+  job_future = std::future<void>();
+  job_pending = false;
+}
+
+bool FrameTracker::Impl::JobAcceptable() {
+  if (job_future.valid()) job_future.get();  // the worker's job (rethrows what it threw)
+  detail::KeyframeJob& j = *job;
+  if (!j.measured) return false;
+  // The candidate's motion as the feature path measures a switch frame, with the tracker state at the candidate
+  // (FrameMotion reads the previous frame's pose and tilt: those before the candidate, held here meanwhile).
+  const SE2 T_key_prev_now = T_key_prev;
+  const Eigen::Vector2d prev_tilt_now = prev_tilt_rad;
+  T_key_prev = j.T_key_prev;
+  prev_tilt_rad = j.prev_tilt_rad;
+  j.refined_motion = FrameMotion(j.aligned.H_cur_key.inverse(), j.init, 0);
+  T_key_prev = T_key_prev_now;
+  prev_tilt_rad = prev_tilt_now;
+  j.T_refined = detail::PlanarMotionToFloor(j.refined_motion, key_floor_distance_mm);
+  const double d_mm = j.refined_motion.sigma * key_floor_distance_mm;
+  const double mm_per_px = rectifier->mm_per_px();
+  // Only a candidate that the feature path would make an ok keyframe (no degraded reason) is adopted.
+  return DifferencePx(j.T_refined, j.fit.T_a_b) <= options.photometric_max_correction_px &&
+         std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
+         j.refined_motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg) &&
+         j.aligned.inlier_fraction >= 0.6 && static_cast<int>(j.fit.inliers.size()) >= options.ok_inliers &&
+         static_cast<int>(j.fit.inliers.size()) >= options.keyframe_min_inliers &&
+         j.fit.rms_residual_mm <= options.max_ok_residual_px * mm_per_px &&
+         (j.T_key_prev.inverse() * j.fit.T_a_b).translation_mm().norm() <= options.max_step_mm &&
+         InlierCoverage(j.features, j.matches, j.fit.inliers) >= options.min_ok_textured_fraction &&
+         j.second_motion.empty() && detail::WarpAgrees(j.agreement, j.reference_zncc, WarpRule());
+}
+
+void FrameTracker::Impl::AdoptJob(TrackResult* result) {
+  detail::KeyframeJob& j = *job;
+  job_pending = false;
+  reference_zncc = j.agreement.mean_zncc;  // verified by features and photometry (as a feature frame's)
+  // Steps 4-5 of the switch on the candidate's refined homography (the chains see the same switch as when it is
+  // made synchronously at the candidate).
+  SwitchGeometry geometry;
+  geometry.cur_floor_distance_mm = j.refined_motion.sigma * key_floor_distance_mm;
+  geometry.cur_tilt_rad = j.refined_motion.tilt_cur_rad;
+  SwitchTiltFit(j.aligned.H_cur_key.inverse(), j.refined_motion, j.T_refined, &geometry);
+  Eigen::Vector2d key_tilt;
+  const double key_distance_mm = SwitchChains(geometry, j.T_refined.translation_mm().norm(), &key_tilt);
+  // The candidate becomes the keyframe (its template was built by the job; the old one goes to the job's aligner).
+  std::swap(key_features, j.features);
+  aligner.SwapTemplate(job_aligner.get());
+  std::swap(key_image, j.key_image);
+  if (mask_changed) {  // the warp check's masks follow the fixed-in-image mask from this keyframe on
+    check_full_stale = check_half_stale = true;
+    mask_changed = false;
+  }
+  key_floor_distance_mm = key_distance_mm;
+  key_tilt_rad = key_tilt;
+  // This frame, measured in the old keyframe, re-expressed in the new one; its tilt is the new keyframe's (no
+  // relative tilt yet).
+  const SE2 T_new_cur = j.T_refined.inverse() * result->T_key_cur;
+  result->T_key_cur = T_new_cur;
+  T_key_prev = T_new_cur;
+  prev_tilt_rad = key_tilt_rad;
+  MoveKeyFeaturesToCurrent(T_new_cur);
+  frames_since_features = 0;
+  result->keyframe_changed = true;
+  result->timing.keyframe_worker_cpu_ms = options.keyframe_worker ? j.cpu_ms : 0.0;
+}
+
 TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs t_ns) {
   TrackResult result;
   result.floor_distance_mm = prev_floor_distance_mm;
@@ -778,22 +1135,9 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   const double dt_s = prev_t_ns ? 1e-9 * static_cast<double>(t_ns - *prev_t_ns) : 0.0;
   // Photometric initial guess in the keyframe (normalized homography key -> cur) for a floor motion guess.
   auto homography_guess = [&](const SE2& T_key_cur_guess, detail::PlanarMotion* init) {
-    *init = detail::FloorToPlanarMotion(T_key_cur_guess, key_floor_distance_mm);
-    init->sigma = prev_floor_distance_mm / key_floor_distance_mm;
-    // With the frame's tilt not estimated it is held at the keyframe's (no relative tilt within a keyframe): the
-    // previous frame's tilt is the old keyframe's fit, and holding it against a new keyframe tilt would build a
-    // fixed relative tilt into every frame of the keyframe (a yaw bias of ~(t . dw) / 2, keyframe_tilt.hpp).
-    init->tilt_cur_rad = options.estimate_tilt ? prev_tilt_rad : key_tilt_rad;
-    const Eigen::Matrix3d H_key_cur_init = detail::TiltHomography(key_tilt_rad) * detail::SimilarityHomography(*init) *
-                                           detail::TiltHomography(init->tilt_cur_rad).transpose();
-    return Eigen::Matrix3d(H_key_cur_init.inverse());
+    return HomographyGuess(T_key_cur_guess, prev_floor_distance_mm, prev_tilt_rad, init);
   };
-  // Largest image displacement between two floor motions of the keyframe view, px (translation + yaw at the
-  // view's corner).
-  auto difference_px = [&](const SE2& a, const SE2& b) {
-    return (a.translation_mm() - b.translation_mm()).norm() / mm_per_px +
-           std::abs(WrapAngleRad(a.yaw_rad() - b.yaw_rad())) * focal_px * half_extent.norm();
-  };
+  auto difference_px = [&](const SE2& a, const SE2& b) { return DifferencePx(a, b); };
 
   // 0. Direct path: photometric alignment of the frame against the keyframe alone, coarse to fine from the
   //    constant-velocity prediction. Accepted when it passes its checks and the keyframe still covers the view;
@@ -838,9 +1182,24 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     if (accepted) {
       direct_guess = T_direct;
       direct_H_cur_key = aligned.H_cur_key;
-      const bool check_due = options.feature_check_interval > 0 &&
+      // While a deferred candidate is pending the frame stays on the keyframe (the candidate's margin covers it)
+      // and the periodic check waits for the adoption.
+      const bool check_due = !job_pending && options.feature_check_interval > 0 &&
                              frames_since_features + 1 >= options.feature_check_interval;
-      if (!check_due && Overlap(T_direct) >= options.keyframe_min_overlap) {
+      // A switch due on a frame the direct path measured: the frame becomes the deferred candidate (CanDefer).
+      const bool switch_due = Overlap(T_direct) < options.keyframe_min_overlap;
+      const bool defer = !job_pending && !check_due && switch_due && CanDefer();
+      bool direct_ok = !check_due && (job_pending || !switch_due || defer);
+      const bool adopt_due = direct_ok && job_pending && job_frames + 1 >= options.deferred_keyframe_frames;
+      if (adopt_due && !JobAcceptable()) {  // the candidate failed a check: this frame switches synchronously
+        DropJob();
+        force_switch = true;
+        direct_ok = false;
+      }
+      if (direct_ok) {
+        const SE2 T_key_prev_before = T_key_prev;
+        const double prev_floor_before = prev_floor_distance_mm;
+        const Eigen::Vector2d prev_tilt_before = prev_tilt_rad;
         // Measured by the direct alignment alone: status from the photometric checks (passed: ok).
         result.timing.path = TrackPath::kDirect;
         result.status = TrackStatus::kOk;
@@ -860,12 +1219,21 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
         T_key_prev = T_direct;
         ++frames_since_features;
         UpdateStaticMask();
+        if (adopt_due) {
+          AdoptJob(&result);
+        } else if (job_pending) {
+          ++job_frames;
+        } else if (defer) {
+          StartJob(rectified, T_direct, aligned.H_cur_key, T_key_prev_before, prev_floor_before, prev_tilt_before);
+        }
         return result;
       }
     }
   }
 
-  // Feature path (Track(): on the full-resolution frame from here on).
+  // Feature path (Track(): on the full-resolution frame from here on). A deferred candidate is dropped: this
+  // frame switches synchronously where a switch is due.
+  DropJob();
   FullResolution();
   frames_since_features = 0;
   result.timing.path = TrackPath::kFeatures;
@@ -984,25 +1352,9 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                 " mm");
   result.residual_mm = fit.rms_residual_mm;
   std::vector<std::string> degraded;
-  // Two motions in one view: the matches RANSAC left out hold a second rigid motion of comparable support (a
-  // moving textured object, half the view sliding). The fitted motion may follow either, or the photometric
-  // refinement a compromise: not a confident pose.
-  if (options.max_second_motion_support > 0.0 && matches.size() >= fit.inliers.size() + options.min_inliers) {
-    std::vector<char> is_inlier(matches.size(), 0);
-    for (int i : fit.inliers) is_inlier[static_cast<std::size_t>(i)] = 1;
-    std::vector<Eigen::Vector2d> a, b;
-    for (std::size_t i = 0; i < matches.size(); ++i) {
-      if (is_inlier[i]) continue;
-      a.push_back(key_features.points_cam_mm[matches[i].train]);
-      b.push_back(cur_features.points_cam_mm[matches[i].query]);
-    }
-    const RigidFitResult second = FitRigid2DRobust(a, b, fit_options);
-    const double support = static_cast<double>(second.inliers.size()) / static_cast<double>(fit.inliers.size());
-    const double apart_px = second.success ? difference_px(second.T_a_b, fit.T_a_b) : 0.0;
-    if (second.success && support >= options.max_second_motion_support &&
-        apart_px > 2.0 * options.ransac_threshold_px)
-      degraded.push_back("a second motion in view (" + std::to_string(second.inliers.size()) + " matches vs " +
-                         std::to_string(fit.inliers.size()) + ", " + std::to_string(apart_px) + " px apart)");
+  {  // two motions in one view (SecondMotion)
+    const std::string second = SecondMotion(cur_features, matches, fit, fit_options);
+    if (!second.empty()) degraded.push_back(second);
   }
 
 
@@ -1029,7 +1381,8 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     // keyframe and carry over nowhere: the pyramid levels refine them, as on a direct frame (levels 1..1 from the
     // direct result, 2..1 from the feature fit).
     const auto switch_ahead = [&](const SE2& T) {
-      return Overlap(T) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
+      return force_switch || Overlap(T) < options.keyframe_min_overlap ||
+             result.num_inliers < options.keyframe_min_inliers;
     };
     const bool dense = switch_ahead(T_key_cur) || (!from_direct && lost_frames == 0);
     int finest_level = dense ? 0 : 1;  // of the homography measured (its noise, FrameMotion)
@@ -1078,7 +1431,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                        std::to_string(options.ok_inliers) + ")");
   if (result.residual_mm > options.max_ok_residual_px * mm_per_px)
     degraded.push_back("high residual (" + std::to_string(result.residual_mm / mm_per_px) + " px)");
-  const double coverage = InlierCoverage(matches, fit.inliers);
+  const double coverage = InlierCoverage(cur_features, matches, fit.inliers);
   if (coverage < options.min_ok_textured_fraction)
     degraded.push_back("inliers cover " + std::to_string(static_cast<int>(100 * coverage)) +
                        " % of the view (occluded or textureless)");
@@ -1108,45 +1461,17 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   result.status = degraded.empty() ? TrackStatus::kOk : TrackStatus::kDegraded;
   for (std::size_t i = 0; i < degraded.size(); ++i) result.reason += (i ? "; " : "") + degraded[i];
 
-  // 4. Keyframe switch ahead: the absolute tilts of the keyframe and of this frame, fitted jointly to the
-  //    refined homography (keyframe_tilt.hpp). The new keyframe starts from that fit's tilt and distance; this
-  //    frame's motion stays the one measured with the keyframe's tilt (the joint fit's absolute-tilt noise,
-  //    ~0.01 deg per pair, would move its yaw by ~0.003 deg), so a wrong tilt biases one keyframe, not the chain.
-  const bool switching =
-      Overlap(T_key_cur) < options.keyframe_min_overlap || result.num_inliers < options.keyframe_min_inliers;
+  // 4. Keyframe switch ahead (or a dropped deferred candidate's): the joint tilt fit (SwitchTiltFit).
+  const bool switching = force_switch || Overlap(T_key_cur) < options.keyframe_min_overlap ||
+                         result.num_inliers < options.keyframe_min_inliers;
+  force_switch = false;
   const double key_travel_mm = T_key_cur.translation_mm().norm();
-  std::optional<detail::JointTiltFit> tilt_fit;  // accepted joint fit (its posterior feeds the tilt chain)
-  double cur_log_ratio_var = -1.0;  // variance of log(cur / key floor distance) where a fit gave it (< 0: unknown)
-  if (switching && options.estimate_keyframe_tilt && refined_H_key_cur) {
-    // The relative tilt from the data alone: its excess over its noise measures how fast the floor wobbles here
-    // (the walk's rate, KeyframeTiltChain::AddInnovation), which sets the prior of the fit below.
-    const detail::JointTiltFit data_only = detail::FitPlanarMotionJointTilt(
-        *refined_H_key_cur, tilt_chain.PriorFor(key_travel_mm, /*data_only=*/true), refined_motion, half_extent,
-        focal_px, options.homography_noise_px, options.estimate_floor_distance);
-    if (data_only.success && data_only.motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg))
-      tilt_chain.AddInnovation(data_only, key_travel_mm);
-    const detail::JointTiltFit joint = detail::FitPlanarMotionJointTilt(
-        *refined_H_key_cur, tilt_chain.PriorFor(key_travel_mm), refined_motion, half_extent, focal_px,
-        options.homography_noise_px, options.estimate_floor_distance);
-    // The relative tilt w_cur - w_key is fitted even with estimate_tilt off: the wobble changes over a keyframe
-    // step (~1e-3 rad at 0.15 deg wobble), and holding it at zero made w_cur = w_key, so the chained prior on
-    // w_key (its sigma shrinking every switch) froze the tilt estimate while the true tilt moved on; the frozen
-    // error then biased the yaw of every switch frame (~t . e / 2), 0.2 deg over 1750 mm straight. Its noise
-    // (~1e-4 rad, perspective row) enters only the next keyframe's tilt, not this frame's motion, weighed
-    // against the wobble change expected over the step (tilt_walk_deg_per_sqrt_m, keyframe_tilt.hpp).
-    const SE2 T_joint = detail::PlanarMotionToFloor(joint.motion, key_floor_distance_mm);
-    const double d_mm = joint.motion.sigma * key_floor_distance_mm;
-    const bool plausible = joint.success &&
-                           std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
-                           joint.motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg) &&
-                           difference_px(T_joint, T_key_cur) <= options.photometric_max_correction_px;
-    if (plausible) {
-      cur_floor_distance_mm = d_mm;
-      cur_log_ratio_var = joint.log_sigma_var;
-      cur_tilt_rad = joint.motion.tilt_cur_rad;
-      tilt_fit = joint;
-    }
-  }
+  SwitchGeometry geometry;
+  geometry.cur_floor_distance_mm = cur_floor_distance_mm;
+  geometry.cur_tilt_rad = cur_tilt_rad;
+  if (switching && refined_H_key_cur) SwitchTiltFit(*refined_H_key_cur, refined_motion, T_key_cur, &geometry);
+  cur_floor_distance_mm = geometry.cur_floor_distance_mm;
+  cur_tilt_rad = geometry.cur_tilt_rad;
 
   // 5. Motion since the previous non-lost frame, velocity prior, keyframe switch.
   result.T_prev_cur = T_key_prev.inverse() * T_key_cur;
@@ -1161,17 +1486,9 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   lost_frames = 0;
   UpdateStaticMask();  // before MakeKeyframe takes the frame's pyramid over
   if (switching) {
-    // Floor distance: the chain (its step weighed by the fit's variance against the floor's rate of change)
-    // re-referenced to the calibration as the mean (floor_scale_estimator.hpp). Tilt:
-    // this frame's, pulled toward the calibrated mount (keyframe_tilt.hpp; else by floor_estimate_leak).
-    if (tilt_fit) {
-      tilt_chain.Update(tilt_fit->motion.tilt_cur_rad, tilt_fit->tilt_cur_cov);
-    } else {
-      tilt_chain.Predict(key_travel_mm);  // no tilt fit: the wobble's transition alone
-    }
-    const double leak = options.floor_estimate_leak;
-    MakeKeyframe(rectified, floor_scale.AddKeyframe(cur_floor_distance_mm, key_travel_mm, cur_log_ratio_var),
-                 options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : Eigen::Vector2d((1.0 - leak) * cur_tilt_rad));
+    Eigen::Vector2d key_tilt;
+    const double key_distance_mm = SwitchChains(geometry, key_travel_mm, &key_tilt);
+    MakeKeyframe(rectified, key_distance_mm, key_tilt);
     result.keyframe_changed = true;
   } else {
     T_key_prev = T_key_cur;

@@ -142,6 +142,24 @@ struct FrameTrackerOptions {
   /// Switch keyframe when the inliers against it drop below this count (well above min_inliers, so the switch
   /// happens while the frame is still measured well).
   int keyframe_min_inliers = 50;
+  /// Deferred keyframe switch (issue 8: the switch's cost off the tracking thread). A frame measured by the direct
+  /// path whose view overlaps the keyframe less than keyframe_min_overlap (a switch is due) becomes the candidate
+  /// for the next keyframe, instead of switching on the feature path: its pose is the direct one, and
+  /// its switch work (features, guided matching and RANSAC against the keyframe, the dense level-0 refinement, the
+  /// warp check, the new template) runs as one job on a copy of the frame, inline or on a worker thread
+  /// (keyframe_worker), while the following frames are still tracked (direct) against the old keyframe; the
+  /// deferred_keyframe_frames-th frame after the candidate adopts it (the floor chains updated as at a switch, that
+  /// frame's pose re-expressed through the refined step). The job reads nothing that changes meanwhile, so results
+  /// do not depend on keyframe_worker or timing. A candidate whose job fails any check of a switch frame (or a frame
+  /// that needs the feature path while it is pending) is dropped and the switch made synchronously, as with 0.
+  /// 0: every switch synchronous (features, refinement and template on the frame that switches); 0..10. Off (0)
+  /// by default until bench_drift shows it no worse (--variants sync-switch compares on the same frames): a first
+  /// version that chose the candidate 3 frames before the due switch made 29 keyframes instead of 22 on straight
+  /// 644x482 terrazzo and drifted more (0.0064 -> 0.0100 % clean); see tracker-coordination.md.
+  int deferred_keyframe_frames = 0;
+  /// Run the deferred switch's job on a worker thread (one per switch, joined at the adopting frame) instead of
+  /// inline at the candidate frame. The same results either way.
+  bool keyframe_worker = false;
 
   // ---- Online floor geometry (optix mode) ----
   /// Estimate the floor distance online from the scale change between keyframe and frame.
@@ -255,6 +273,9 @@ struct TrackTiming {
   double fit_ms = 0.0;          ///< robust rigid fit (RANSAC + least squares)
   double photometric_ms = 0.0;  ///< pyramid, direct alignment, dense refinement, planar-motion fit
   double keyframe_ms = 0.0;     ///< new keyframe: photometric template (optix mode)
+  /// Thread CPU time of the deferred keyframe job adopted at this frame when it ran on the worker thread
+  /// (FrameTrackerOptions::keyframe_worker), ms; 0 otherwise (inline, it is part of the candidate frame's time).
+  double keyframe_worker_cpu_ms = 0.0;
   double total_ms = 0.0;        ///< the whole call (Track: rectification included)
 };
 

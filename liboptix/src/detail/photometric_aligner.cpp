@@ -801,6 +801,37 @@ void PhotometricAligner::SetTemplateFromFrame(const Eigen::Vector2d& center_px, 
   BuildTemplate();
 }
 
+void PhotometricAligner::SwapTemplate(PhotometricAligner* other) {
+  std::swap(key_, other->key_);
+  std::swap(levels_, other->levels_);
+  std::swap(bad0_, other->bad0_);
+  std::swap(dense_, other->dense_);
+  std::swap(has_template_, other->has_template_);
+  std::swap(center_px_, other->center_px_);
+  std::swap(focal_px_, other->focal_px_);
+}
+
+void PhotometricAligner::CopyTemplateFrom(const PhotometricAligner& other) {
+  center_px_ = other.center_px_;
+  focal_px_ = other.focal_px_;
+  for (int l = 0; l < kLevels; ++l) {
+    other.key_.level[l].copyTo(key_.level[l]);
+    TemplateLevel& t = levels_[l];
+    const TemplateLevel& o = other.levels_[l];
+    t.x = o.x;
+    t.y = o.y;
+    t.value = o.value;
+    t.jacobian = o.jacobian;
+    t.SizeWorkspace();
+  }
+  other.key_.smooth0.copyTo(key_.smooth0);
+  key_.has_smooth0 = other.key_.has_smooth0;
+  other.key_.local.copyTo(key_.local);
+  other.bad0_.copyTo(bad0_);
+  dense_ = other.dense_;
+  has_template_ = other.has_template_;
+}
+
 void PhotometricAligner::BuildTemplate() {
   PrepareDenseTemplate();
   if (!options_.compact_dense_set) BuildDenseTemplate(nullptr);

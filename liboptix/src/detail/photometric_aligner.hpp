@@ -88,6 +88,13 @@ class PhotometricAligner {
   /// level 0 are taken over instead of recomputed). Precondition: that image is the keyframe and still unchanged.
   void SetTemplateFromFrame(const Eigen::Vector2d& center_px, double focal_px);
   bool has_template() const { return has_template_; }
+  /// Exchanges the templates (keyframe pyramid, template pixels with their workspace, centre and focal length)
+  /// of two aligners built with the same options and valid mask; the prepared frames stay. No copy, no allocation.
+  void SwapTemplate(PhotometricAligner* other);
+  /// Copies other's template into this aligner (buffers reused: no allocation once sized). Reads only other's
+  /// template, which Align does not write: another thread may align frames against other meanwhile (not set a
+  /// template on it). Aligning this aligner then gives the same results as aligning other.
+  void CopyTemplateFrom(const PhotometricAligner& other);
   /// Template pixels on a level (0 = dense level-0 set: the blocks built for the last level-0 Align, those that
   /// can land in its frame's view; 0 before the first).
   int num_template_pixels(int level = 0) const { return static_cast<int>(levels_[level].x.size()); }

@@ -183,16 +183,29 @@ void StaticRegionMask::Update(const cv::Mat& valid) {
   flagged_fraction_ = total > 0 ? static_cast<double>(flagged) / total : 0.0;
 }
 
-bool StaticRegionMask::Flagged(double u, double v) const {
-  if (!active() || mask_.empty()) return false;
-  const double scale = 1.0 / (1 << options_.level);
+namespace {
+
+// Whether rectified (level-0) pixel (u, v) is on a non-zero pixel of mask (at pyramid level `level`).
+bool FlaggedOn(const cv::Mat& mask, int level, double u, double v) {
+  if (mask.empty()) return false;
+  const double scale = 1.0 / (1 << level);
   const int iu = static_cast<int>(std::lround(u * scale)), iv = static_cast<int>(std::lround(v * scale));
-  if (iu < 0 || iv < 0 || iu >= mask_.cols || iv >= mask_.rows) return false;
-  return mask_.at<unsigned char>(iv, iu) != 0;
+  if (iu < 0 || iv < 0 || iu >= mask.cols || iv >= mask.rows) return false;
+  return mask.at<unsigned char>(iv, iu) != 0;
+}
+
+}  // namespace
+
+bool StaticRegionMask::Flagged(double u, double v) const {
+  return active() && FlaggedOn(mask_, options_.level, u, v);
 }
 
 void StaticRegionMask::FilterFeatures(FrameFeatures* features) const {
-  if (!active() || features == nullptr || features->empty()) return;
+  if (active()) FilterFeatures(mask_, options_.level, features);
+}
+
+void StaticRegionMask::FilterFeatures(const cv::Mat& mask, int level, FrameFeatures* features) {
+  if (mask.empty() || features == nullptr || features->empty()) return;
   const std::size_t n = features->keypoints_px.size();
   const bool has_points = features->points_cam_mm.size() == n;
   const bool has_descriptors = features->descriptors.rows == static_cast<int>(n);
@@ -203,7 +216,7 @@ void StaticRegionMask::FilterFeatures(FrameFeatures* features) const {
   std::size_t kept = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const cv::Point2f& pt = features->keypoints_px[i].pt;
-    if (Flagged(pt.x, pt.y)) continue;
+    if (FlaggedOn(mask, level, pt.x, pt.y)) continue;
     if (kept != i) {
       features->keypoints_px[kept] = features->keypoints_px[i];
       if (has_points) features->points_cam_mm[kept] = features->points_cam_mm[i];

@@ -76,6 +76,9 @@ class StaticRegionMask {
   bool Flagged(double u, double v) const;
   /// Drops the features on flagged pixels (in place, no allocation; descriptors compacted within their rows).
   void FilterFeatures(FrameFeatures* features) const;
+  /// The same on a copy of mask() taken while active() (level: level()), for work on another thread while this
+  /// mask changes (FrameTracker's deferred keyframe job).
+  static void FilterFeatures(const cv::Mat& mask, int level, FrameFeatures* features);
 
  private:
   void Update(const cv::Mat& valid);

@@ -1,0 +1,164 @@
+// FrameTracker's deferred keyframe switch (FrameTrackerOptions::deferred_keyframe_frames, keyframe_worker; issue 8):
+// the results do not depend on whether the switch work runs on the worker thread, and the switch step that the
+// chain accumulates (the candidate's dense level-0 refinement against the old keyframe) is as accurate as the
+// frame-pair refinement (0.02 px / 0.002 deg) from the first keyframe, and as accurate as a synchronous switch's
+// after it.
+#include "optix/frame_tracker.hpp"
+#include "optix/sim/floor_texture.hpp"
+#include "optix/sim/renderer.hpp"
+#include "sim_test_cameras.hpp"
+
+#include <catch2/catch.hpp>
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+using namespace optix;
+
+namespace {
+
+// A clean terrazzo sequence at 4 mm and 0.3 deg a frame (keyframe switches inside the run) and its true poses.
+struct Sequence {
+  CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
+  std::vector<cv::Mat> frames;
+  std::vector<SE2> T_world_cam;
+};
+
+Sequence Render(int num_frames) {
+  Sequence s;
+  sim::TextureOptions texture_options;
+  texture_options.kind = sim::TextureKind::kTerrazzo;
+  texture_options.seed = 9;
+  const auto texture = sim::MakeFloorTexture(texture_options);
+  sim::RenderOptions render;
+  render.max_time_samples = 1;
+  render.supersampling = 1;
+  const SE2 step(1.0, 4.0, DegToRad(0.3));
+  SE2 T_world_cam(20.0, 30.0, -0.2);
+  for (int k = 0; k < num_frames; ++k) {
+    s.frames.push_back(sim::RenderFrame(*texture, s.calib, T_world_cam, T_world_cam, render, 100 + k));
+    s.T_world_cam.push_back(T_world_cam);
+    T_world_cam = T_world_cam * step;
+  }
+  return s;
+}
+
+TimestampNs FrameTime(int k) { return static_cast<TimestampNs>(k * 33333333LL); }
+
+}  // namespace
+
+TEST_CASE("Deferred keyframe switch: the same results with the switch work on the worker thread or inline",
+          "[frame_tracker][deferred_keyframe]") {
+  const Sequence s = Render(48);
+  FrameTrackerOptions inline_options;
+  inline_options.deferred_keyframe_frames = 2;
+  inline_options.keyframe_worker = false;
+  FrameTrackerOptions worker_options = inline_options;
+  worker_options.keyframe_worker = true;
+  FrameTracker inline_tracker(s.calib, inline_options), worker_tracker(s.calib, worker_options);
+  int adopted = 0;
+  for (std::size_t k = 0; k < s.frames.size(); ++k) {
+    const TrackResult e = inline_tracker.Track(s.frames[k], FrameTime(static_cast<int>(k)));
+    const TrackResult r = worker_tracker.Track(s.frames[k], FrameTime(static_cast<int>(k)));
+    INFO("frame " << k << ": " << TrackPathName(e.timing.path) << " " << TrackStatusName(e.status) << " " << e.reason);
+    CHECK(e.status == TrackStatus::kOk);
+    CHECK(r.status == e.status);
+    CHECK(r.timing.path == e.timing.path);
+    CHECK(r.keyframe_changed == e.keyframe_changed);
+    CHECK(r.T_prev_cur.x_mm() == e.T_prev_cur.x_mm());
+    CHECK(r.T_prev_cur.y_mm() == e.T_prev_cur.y_mm());
+    CHECK(r.T_prev_cur.yaw_rad() == e.T_prev_cur.yaw_rad());
+    CHECK(r.T_key_cur.x_mm() == e.T_key_cur.x_mm());
+    CHECK(r.T_key_cur.y_mm() == e.T_key_cur.y_mm());
+    CHECK(r.T_key_cur.yaw_rad() == e.T_key_cur.yaw_rad());
+    CHECK(r.floor_distance_mm == e.floor_distance_mm);
+    CHECK(r.floor_normal_cam == e.floor_normal_cam);
+    CHECK(r.num_inliers == e.num_inliers);
+    CHECK(r.photometric_rms == e.photometric_rms);
+    CHECK(e.timing.keyframe_worker_cpu_ms == 0.0);
+    // A deferred switch is adopted on a direct frame (a synchronous one switches on a feature frame).
+    if (e.keyframe_changed && e.timing.path == TrackPath::kDirect) {
+      ++adopted;
+      CHECK(r.timing.keyframe_worker_cpu_ms > 0.0);
+    }
+  }
+  CHECK(adopted >= 1);
+}
+
+TEST_CASE("Deferred keyframe switch: adopted switch steps as accurate as a frame pair / a synchronous switch",
+          "[frame_tracker][deferred_keyframe][accuracy]") {
+  const Sequence s = Render(48);
+  FrameTrackerOptions deferred_options;
+  deferred_options.deferred_keyframe_frames = 2;
+  FrameTrackerOptions sync_options;
+  sync_options.deferred_keyframe_frames = 0;
+  const int L = deferred_options.deferred_keyframe_frames;
+  FrameTracker tracker(s.calib, deferred_options), sync_tracker(s.calib, sync_options);
+  const double mm_per_px = tracker.mm_per_px();
+  SE2 T_world_est = s.T_world_cam[0], T_world_sync = s.T_world_cam[0];
+  int keyframe = 0;  // frame index of the current keyframe
+  SE2 T_key_prev;    // the previous frame in the current keyframe
+  int adopted = 0, sync_switches = 0, sync_keyframe = 0;
+  double worst_px = 0.0, worst_deg = 0.0, sync_worst_px = 0.0, sync_worst_deg = 0.0;
+  for (int k = 0; k < static_cast<int>(s.frames.size()); ++k) {
+    const TrackResult r = tracker.Track(s.frames[static_cast<std::size_t>(k)], FrameTime(k));
+    const TrackResult q = sync_tracker.Track(s.frames[static_cast<std::size_t>(k)], FrameTime(k));
+    INFO("frame " << k << ": " << TrackPathName(r.timing.path) << " " << TrackStatusName(r.status) << " " << r.reason);
+    REQUIRE(r.status == TrackStatus::kOk);
+    REQUIRE(q.status != TrackStatus::kLost);
+    if (k > 0) {
+      T_world_est = T_world_est * r.T_prev_cur;
+      T_world_sync = T_world_sync * q.T_prev_cur;
+    }
+    if (q.keyframe_changed && k > 0) {
+      const SE2 truth = s.T_world_cam[static_cast<std::size_t>(sync_keyframe)].inverse() *
+                        s.T_world_cam[static_cast<std::size_t>(k)];
+      const SE2 error = truth.inverse() * q.T_key_cur;
+      WARN("synchronous switch " << sync_keyframe << " -> " << k << ": " << error.translation_mm().norm() / mm_per_px
+                                  << " px, " << error.yaw_deg() << " deg");
+      sync_worst_px = std::max(sync_worst_px, error.translation_mm().norm() / mm_per_px);
+      sync_worst_deg = std::max(sync_worst_deg, std::abs(error.yaw_deg()));
+      sync_keyframe = k;
+      ++sync_switches;
+    }
+    if (r.keyframe_changed && r.timing.path == TrackPath::kDirect) {
+      // Adopted here: the candidate (L frames back) became the keyframe. The step between the keyframes, as the
+      // tracker measured it: this frame in the old keyframe (direct) composed with its re-expression in the new one.
+      const SE2 T_old_cur = T_key_prev * r.T_prev_cur;
+      const SE2 T_old_new = T_old_cur * r.T_key_cur.inverse();
+      const int candidate = k - L;
+      const SE2 truth = s.T_world_cam[static_cast<std::size_t>(keyframe)].inverse() *
+                        s.T_world_cam[static_cast<std::size_t>(candidate)];
+      const SE2 error = truth.inverse() * T_old_new;
+      WARN("deferred switch " << keyframe << " -> " << candidate << ": " << error.translation_mm().norm() / mm_per_px
+                               << " px, " << error.yaw_deg() << " deg");
+      if (keyframe == 0) {
+        // From the first keyframe: a frame pair measured by the dense refinement, as in the pair test.
+        CHECK(error.translation_mm().norm() / mm_per_px < 0.02);
+        CHECK(std::abs(error.yaw_deg()) < 0.002);
+      }
+      worst_px = std::max(worst_px, error.translation_mm().norm() / mm_per_px);
+      worst_deg = std::max(worst_deg, std::abs(error.yaw_deg()));
+      keyframe = candidate;
+      ++adopted;
+    } else if (r.keyframe_changed) {
+      keyframe = k;  // the first keyframe or a synchronous switch
+    }
+    T_key_prev = r.T_key_cur;
+  }
+  CHECK(adopted >= 1);
+  CHECK(sync_switches >= 1);
+  // End to end: the deferred run's pose error stays at the synchronous run's level.
+  const SE2 T_world_last = s.T_world_cam.back();
+  const double error_px = (T_world_last.inverse() * T_world_est).translation_mm().norm() / mm_per_px;
+  const double sync_error_px = (T_world_last.inverse() * T_world_sync).translation_mm().norm() / mm_per_px;
+  WARN("final error deferred " << error_px << " px, synchronous " << sync_error_px << " px; " << adopted
+                               << " adopted switches, " << sync_switches << " synchronous");
+  // Later switches carry the keyframe tilt chain's error (after the first switch, ~0.01 deg of yaw at this
+  // field of view), as the synchronous switches do on the same frames: the same order of magnitude.
+  CHECK(worst_px < 2.0 * sync_worst_px + 0.01);
+  CHECK(worst_deg < 2.0 * sync_worst_deg + 0.001);
+  CHECK(error_px < 2.0 * sync_error_px + 0.02);
+}
