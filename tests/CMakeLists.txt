@@ -58,6 +58,8 @@ optix_add_test(test_floor_scale_estimator SOURCES test_floor_scale_estimator.cpp
 target_include_directories(test_floor_scale_estimator PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_keyframe_tilt SOURCES test_keyframe_tilt.cpp LIBS optix)
 target_include_directories(test_keyframe_tilt PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
+optix_add_test(test_relative_tilt_noise SOURCES test_relative_tilt_noise.cpp LIBS optix)
+target_include_directories(test_relative_tilt_noise PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_events SOURCES test_events.cpp LIBS optix)
 optix_add_test(test_frame_source SOURCES test_frame_source.cpp LIBS optix_capture)
 optix_add_test(test_loop_closer SOURCES test_loop_closer.cpp LIBS optix)

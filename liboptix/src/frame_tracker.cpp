@@ -124,6 +124,11 @@ constexpr int kDirectCoarsestLevel = 2;
 // A frame's relative tilt beyond the wobble prior's 99.9 % region (chi-square, 2 degrees of freedom) is not a
 // wobble: an occluder or a second motion pulled the alignment (detail::GatedRelativeTilt).
 constexpr double kMaxRelativeTiltPriorChi2 = 13.8;
+// The aligner's homography covariance treats its pixels' residuals as independent; smoothing and resampling
+// correlate them over a few pixels. Noise-only frames (bench_drift clean rotation, no wobble) give chi2 mean
+// 1.1-1.6, max 4.2 with this factor and the homography_noise_px floor (the covariance alone, factor 1: mean 6-29,
+// too small on terrazzo, where the resampling error, not sensor noise, dominates).
+constexpr double kRelativeTiltNoiseScale = 2.0;
 
 // Constant-velocity extrapolation of the last frame step to a new frame interval.
 SE2 ScaleMotion(const SE2& step, double factor) { return SE2::Exp(factor * step.Log()); }
@@ -360,7 +365,7 @@ struct FrameTracker::Impl {
                         const std::vector<int>& inliers) const;
   Eigen::Vector3d FloorNormalCam(const Eigen::Vector2d& tilt_rad) const;
   detail::PlanarMotion FrameMotion(const Eigen::Matrix3d& H_key_cur, const detail::PlanarMotion& init,
-                                   int finest_level) const;
+                                   const Eigen::Matrix<double, 8, 8>& homography_covariance, int finest_level) const;
   void MoveKeyFeaturesToCurrent(const SE2& T_key_cur);
   // Photometric initial guess in the keyframe (normalized homography cur <- key, H_cur_key) for a floor motion
   // guess, with the previous frame's floor distance and tilt.
@@ -748,7 +753,9 @@ Eigen::Vector3d FrameTracker::Impl::FloorNormalCam(const Eigen::Vector2d& tilt_r
 }
 
 detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_key_cur,
-                                                     const detail::PlanarMotion& init, int finest_level) const {
+                                                     const detail::PlanarMotion& init,
+                                                     const Eigen::Matrix<double, 8, 8>& homography_covariance,
+                                                     int finest_level) const {
   // The frame's motion from the keyframe-frame homography: with the keyframe's tilt (estimate_tilt off), unless
   // the relative tilt is significant (estimate_relative_tilt, detail::GatedRelativeTilt); then with it, shrunk by
   // the wobble change the tilt chain expects over the travel from the keyframe.
@@ -757,10 +764,12 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
   if (options.estimate_tilt || !options.estimate_relative_tilt || !options.estimate_keyframe_tilt) return held;
   detail::PlanarMotion free_init = held;
   free_init.tilt_cur_rad = prev_tilt_rad;
-  const detail::RelativeTiltEstimate estimate =
-      detail::FitRelativeTilt(H_key_cur, key_tilt_rad, free_init, half_extent, focal_px,
-                              options.homography_noise_px * static_cast<double>(1 << finest_level),
-                              options.estimate_floor_distance);
+  // Its noise: the aligner's own covariance of this homography (texture contrast, sensor noise, overlap, level)
+  // over a floor of homography_noise_px per grid point (twice that for a homography measured on level 1).
+  const detail::RelativeTiltEstimate estimate = detail::FitRelativeTilt(
+      H_key_cur, key_tilt_rad, free_init, half_extent, focal_px,
+      options.homography_noise_px * static_cast<double>(1 << finest_level), homography_covariance,
+      kRelativeTiltNoiseScale, options.estimate_floor_distance);
   const double travel_mm = key_floor_distance_mm * held.t.norm();
   const double step_mm = (T_key_prev.inverse() * detail::PlanarMotionToFloor(held, key_floor_distance_mm))
                              .translation_mm()
@@ -1074,7 +1083,7 @@ bool FrameTracker::Impl::JobAcceptable() {
   const Eigen::Vector2d prev_tilt_now = prev_tilt_rad;
   T_key_prev = j.T_key_prev;
   prev_tilt_rad = j.prev_tilt_rad;
-  j.refined_motion = FrameMotion(j.aligned.H_cur_key.inverse(), j.init, 0);
+  j.refined_motion = FrameMotion(j.aligned.H_cur_key.inverse(), j.init, j.aligned.covariance, 0);
   T_key_prev = T_key_prev_now;
   prev_tilt_rad = prev_tilt_now;
   j.T_refined = detail::PlanarMotionToFloor(j.refined_motion, key_floor_distance_mm);
@@ -1159,7 +1168,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     SE2 T_direct;
     detail::PlanarMotion motion;
     if (aligned.success) {
-      motion = FrameMotion(aligned.H_cur_key.inverse(), init, 1);
+      motion = FrameMotion(aligned.H_cur_key.inverse(), init, aligned.covariance, 1);
       T_direct = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
       const double d_mm = motion.sigma * key_floor_distance_mm;
       const bool plausible =
@@ -1402,7 +1411,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     result.photometric_rms = aligned.rms;
     if (aligned.success) {
       const Eigen::Matrix3d H_key_cur = aligned.H_cur_key.inverse();
-      const detail::PlanarMotion motion = FrameMotion(H_key_cur, init, finest_level);
+      const detail::PlanarMotion motion = FrameMotion(H_key_cur, init, aligned.covariance, finest_level);
       const SE2 T_photo = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
       const double correction_px = difference_px(T_photo, T_key_cur);
       const double d_mm = motion.sigma * key_floor_distance_mm;

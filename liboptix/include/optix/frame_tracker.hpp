@@ -172,15 +172,18 @@ struct FrameTrackerOptions {
   /// With estimate_tilt off: measure each frame's tilt relative to the keyframe's (the wobble's view shift
   /// d * (w_cur - w_key), up to ~1 mm at +-0.15 deg, the largest error on a wobbling floor) where the data make it
   /// significant: the relative tilt fitted to the keyframe-frame homography is used when its chi-square against
-  /// its own covariance (homography_noise_px on each grid point, twice that for a homography measured on pyramid
-  /// level 1: direct frames) reaches relative_tilt_min_chi2, shrunk by the wobble change expected since the
-  /// keyframe (the keyframe tilt chain's measured walk rate: ~0 on a floor that does not wobble), and only while it
-  /// is plausible as that change (within the 99.9 % region of the wobble prior plus its noise); otherwise the
-  /// frame keeps the keyframe's tilt, as with this option off. Needs estimate_keyframe_tilt.
-  /// See detail::GatedRelativeTilt (liboptix/src/detail/planar_motion.hpp).
-  /// Off by default for now: on 644x482 realistic frames it lowers the worst-leg error several fold (bench_drift
-  /// --variants reltilt-on) and keeps the 0.02 px pair test, but the noise model still lets some clean speckle
-  /// frames through (max error 0.04 -> 0.14 mm) and a drape onset at 160x120 (test_tracker_drape_onset 1.59 px).
+  /// its own covariance reaches relative_tilt_min_chi2, shrunk by the wobble change expected since the keyframe
+  /// (the keyframe tilt chain's measured walk rate: ~0 on a floor that does not wobble), and only while it is
+  /// plausible as that change (within the 99.9 % region of the wobble prior plus its noise); otherwise the frame
+  /// keeps the keyframe's tilt, as with this option off. The covariance is measured per frame: the photometric
+  /// alignment's Gauss-Newton covariance of the homography (texture contrast, sensor noise, overlap), carried
+  /// through the model fit, over a floor of homography_noise_px per grid point (twice that on pyramid level 1:
+  /// direct frames). Needs estimate_keyframe_tilt. See detail::FitRelativeTilt / GatedRelativeTilt
+  /// (liboptix/src/detail/planar_motion.hpp). With this noise model clean-floor frames stay below the gate
+  /// (bench_drift clean rows identical with it on) and test_tracker_drape_onset passes with it on. Off by default
+  /// for now: on 644x482 terrazzo realistic frames it lowers the rotation worst-leg error 0.227 -> 0.042 % and the
+  /// side-to-side envelope 0.84 -> 0.23 %, but the side-to-side worst leg grows 0.101 -> 0.140 % (speckle:
+  /// 0.109 -> 0.365 %, final 0.061 -> 0.134 %) (bench_drift --variants reltilt-on).
   bool estimate_relative_tilt = false;
   /// Significance a frame's relative tilt must reach to be used (chi-square, 2 degrees of freedom; 13.8: 0.1 % of
   /// noise-only frames pass); >= 0.

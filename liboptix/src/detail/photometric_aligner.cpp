@@ -1017,7 +1017,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     const bool rebuild = it < 2;
     if (rebuild) A.setZero();
     Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
-    double sum2 = 0.0;
+    double sum2 = 0.0, sum_we2 = 0.0;
     int inliers = 0;
     for (int i = 0; i < n; ++i) {
       if (!t.used[i]) continue;
@@ -1026,6 +1026,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       t.weight[i] = w;
       if (ae <= k) ++inliers;
       sum2 += e * e;
+      sum_we2 += (w * e) * (w * e);
       const Eigen::Matrix<double, 8, 1>& j = t.jacobian[i];
       if (rebuild) {
         // Upper triangle of A += w j j^T, written out (Eigen's rankUpdate is not inlined for this size; the same
@@ -1041,13 +1042,17 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     result->rms = std::sqrt(sum2 / count);
     result->inlier_fraction = static_cast<double>(inliers) / count;
     result->num_inliers = inliers;
+    // Huber M-estimate's covariance (E psi^2 / E psi', psi' = 1 below the threshold) in the increment's parameters.
+    const double residual_var = sum_we2 / std::max(1, inliers - dof);
     Eigen::Matrix<double, 8, 1> delta;
     if (dof == 8) {
       delta = A.ldlt().solve(b);
+      result->covariance = residual_var * A.inverse();
     } else {
       const Eigen::Matrix4d A4 = basis.transpose() * A * basis;
       const Eigen::Vector4d b4 = basis.transpose() * b;
       delta = basis * A4.ldlt().solve(b4);
+      result->covariance = residual_var * basis * A4.inverse() * basis.transpose();
     }
     if (!delta.allFinite()) return false;
     const Eigen::Matrix3d step = Eigen::Matrix3d::Identity() + Generator(delta);

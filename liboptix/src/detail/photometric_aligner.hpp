@@ -110,6 +110,12 @@ class PhotometricAligner {
     double inlier_fraction = 0.0;  ///< share of used pixels below the Huber threshold (finest level)
     int num_inliers = 0;       ///< used pixels below the Huber threshold (finest level)
     double gain = 1.0, offset = 0.0;
+    /// Gauss-Newton covariance of the finest level's homography (read-only; the noise model of the tracker's
+    /// per-frame relative tilt, detail::FitRelativeTilt): of the 8 parameters p of an increment on the keyframe
+    /// side, H_cur_key_true = H_cur_key * (I + D(p))^-1 with D(p) = [p0 p1 p2; p3 p4 p5; p6 p7 0] (normalized
+    /// keyframe coordinates). residual variance (sum of (w e)^2 over the pixels below the Huber threshold less
+    /// the parameters) times the inverse normal matrix sum w j j^T of the last iteration. Zero when not aligned.
+    Eigen::Matrix<double, 8, 8> covariance = Eigen::Matrix<double, 8, 8>::Zero();
   };
 
   /// Builds the current frame's pyramid and local mean. Must precede Align for that frame; the image must stay

@@ -85,10 +85,17 @@ namespace {
 // with the parameters whose free[] entry is false held. Sets *p and *rms_px (grid rms in pixels); returns the normal
 // matrix at the solution. Fixed sizes throughout: this runs once per tracked frame and must not allocate
 // (tests/test_hot_path_alloc).
+constexpr int kGridPoints = kHomographyGridSize * kHomographyGridSize;
+using GridJacobian = Eigen::Matrix<double, 2 * kGridPoints, 6>;
+
+// With grid_jacobian / grid_targets: also the residuals' Jacobian at the solution (held parameters: zero columns)
+// and the grid's targets.
 Eigen::Matrix<double, 6, 6> FitGridMotion(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
                                           const PlanarMotion& init, const Eigen::Vector2d& half_extent,
-                                          double focal_px, const bool (&free)[6], Params* p, double* rms_px) {
-  constexpr int m = kHomographyGridSize * kHomographyGridSize;
+                                          double focal_px, const bool (&free)[6], Params* p, double* rms_px,
+                                          GridJacobian* grid_jacobian = nullptr,
+                                          HomographyGrid* grid_targets = nullptr) {
+  constexpr int m = kGridPoints;
   using Residuals = Eigen::Matrix<double, 2 * m, 1>;
   HomographyGrid samples, targets;
   SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
@@ -102,7 +109,33 @@ Eigen::Matrix<double, 6, 6> FitGridMotion(const Eigen::Matrix3d& H_key_cur, cons
   *p << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), init.tilt_cur_rad.x(), init.tilt_cur_rad.y();
   const Eigen::Matrix<double, 6, 6> A = GaussNewtonFixedSize(residuals, free, 1e-6, 12, 1e-12, p);
   *rms_px = focal_px * std::sqrt(residuals(*p).squaredNorm() / m);
+  if (grid_jacobian != nullptr) {
+    for (int c = 0; c < 6; ++c) {
+      if (!free[c]) {
+        grid_jacobian->col(c).setZero();
+        continue;
+      }
+      Params pp = *p, pm = *p;
+      pp(c) += 1e-6;
+      pm(c) -= 1e-6;
+      grid_jacobian->col(c) = (residuals(pp) - residuals(pm)) / 2e-6;
+    }
+  }
+  if (grid_targets != nullptr) *grid_targets = targets;
   return A;
+}
+
+// The relative tilt and chi2 of *out from its information; all zero where anything is not finite.
+void SetRelativeTilt(const Params& p, const Eigen::Vector2d& tilt_key_rad, const Eigen::Matrix2d& information,
+                     RelativeTiltEstimate* out) {
+  out->relative_rad = out->motion.tilt_cur_rad - tilt_key_rad;
+  out->information = information;
+  out->chi2 = out->relative_rad.dot(out->information * out->relative_rad);
+  if (!p.allFinite() || !out->information.allFinite() || !std::isfinite(out->chi2)) {
+    out->relative_rad.setZero();
+    out->information.setZero();
+    out->chi2 = 0.0;
+  }
 }
 
 }  // namespace
@@ -130,19 +163,58 @@ RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eig
   RelativeTiltEstimate out;
   out.motion = FromParams(p);
   out.motion.rms_px = rms_px;
-  out.relative_rad = out.motion.tilt_cur_rad - tilt_key_rad;
   // Marginal information of the tilt: Schur complement of the other parameters (held ones have unit rows and no
   // coupling), grid residuals in noise units.
   const Eigen::Matrix4d A_oo = A.topLeftCorner<4, 4>();
   const Eigen::Matrix<double, 4, 2> A_or = A.topRightCorner<4, 2>();
   const double scale = focal_px / homography_noise_px;
-  out.information = scale * scale * (A.bottomRightCorner<2, 2>() - A_or.transpose() * A_oo.ldlt().solve(A_or));
-  out.chi2 = out.relative_rad.dot(out.information * out.relative_rad);
-  if (!p.allFinite() || !out.information.allFinite() || !std::isfinite(out.chi2)) {
-    out.relative_rad.setZero();
-    out.information.setZero();
-    out.chi2 = 0.0;
+  SetRelativeTilt(p, tilt_key_rad,
+                  scale * scale * (A.bottomRightCorner<2, 2>() - A_or.transpose() * A_oo.ldlt().solve(A_or)), &out);
+  return out;
+}
+
+RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                     const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                                     double homography_noise_px,
+                                     const Eigen::Matrix<double, 8, 8>& homography_covariance, double noise_scale,
+                                     bool estimate_scale) {
+  const bool free[6] = {true, estimate_scale, true, true, true, true};
+  Params p;
+  double rms_px = 0.0;
+  GridJacobian J;
+  HomographyGrid targets;
+  FitGridMotion(H_key_cur, tilt_key_rad, init, half_extent, focal_px, free, &p, &rms_px, &J, &targets);
+  RelativeTiltEstimate out;
+  out.motion = FromParams(p);
+  out.motion.rms_px = rms_px;
+  // The targets' error y -> (I + D(e)) y to first order: dy = E(y) e, E(y) the 2x8 derivative of the dehomogenized
+  // point (the aligner's steepest-descent structure, photometric_aligner.cpp TemplateLevel::Add).
+  Eigen::Matrix<double, 2 * kGridPoints, 8> E;
+  for (int k = 0; k < kGridPoints; ++k) {
+    const double x = targets[k].x(), y = targets[k].y();
+    E.row(2 * k) << x, y, 1.0, 0.0, 0.0, 0.0, -x * x, -x * y;
+    E.row(2 * k + 1) << 0.0, 0.0, 0.0, x, y, 1.0, -x * y, -y * y;
   }
+  // Least squares dp = -(J^T J)^-1 J^T dy (held parameters: unit rows, zero columns of J), so the parameters'
+  // covariance is K C K^T with K = (J^T J)^-1 J^T E.
+  Eigen::Matrix<double, 6, 6> JtJ = J.transpose() * J;
+  for (int c = 0; c < 6; ++c) {
+    if (free[c]) continue;
+    JtJ.row(c).setZero();
+    JtJ.col(c).setZero();
+    JtJ(c, c) = 1.0;
+  }
+  const Eigen::Matrix<double, 6, 8> K = JtJ.ldlt().solve(J.transpose() * E);
+  const Eigen::Matrix<double, 2, 8> K_tilt = K.bottomRows<2>();
+  // Plus the floor: homography_noise_px of independent noise on each grid point ((J^T J)^-1 sigma^2).
+  const double grid_sigma = homography_noise_px / focal_px;
+  const Eigen::Matrix2d tilt_cov =
+      noise_scale * noise_scale * K_tilt * homography_covariance * K_tilt.transpose() +
+      grid_sigma * grid_sigma * Eigen::Matrix<double, 6, 6>(JtJ.inverse()).bottomRightCorner<2, 2>();
+  // A covariance with no spread (no alignment measured it) carries no information.
+  const double det = tilt_cov.determinant();
+  SetRelativeTilt(p, tilt_key_rad, det > 0.0 && std::isfinite(det) ? Eigen::Matrix2d(tilt_cov.inverse())
+                                                                    : Eigen::Matrix2d::Zero(), &out);
   return out;
 }
 

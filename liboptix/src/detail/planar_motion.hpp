@@ -108,6 +108,23 @@ RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eig
                                      const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
                                      double homography_noise_px, bool estimate_scale);
 
+/// The same fit with the noise measured by the alignment itself (the tracker's per-frame noise model): the
+/// relative tilt's covariance is that of homography_noise_px of independent noise on each grid point (a floor: the
+/// rendering / resampling error that the residuals do not show, ~0.05 px on level 0) plus homography_covariance
+/// carried through the grid fit, times noise_scale^2. homography_covariance: of the 8 parameters p of an error on
+/// the keyframe side of H_key_cur (H_key_cur_true = (I + D(p)) H_key_cur, D(p) = [p0 p1 p2; p3 p4 p5; p6 p7 0],
+/// normalized coordinates: PhotometricAligner::Result::covariance); noise_scale >= 1 covers the pixels' noise
+/// correlation (smoothing, resampling) that this covariance, computed as if independent, leaves out. Its part is
+/// carried exactly: the grid targets' 50x50 covariance (rank 8) into the least-squares parameters. So the
+/// information follows each frame's texture contrast, sensor noise, overlap and level, where the fixed grid noise
+/// alone does not (bench_drift clean rotation speckle, direct frames: noise-only chi2 mean 5.3, 4 of 79 frames
+/// >= 13.8 under it; with this model mean 1.1, max 3.6).
+RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                     const PlanarMotion& init, const Eigen::Vector2d& half_extent, double focal_px,
+                                     double homography_noise_px,
+                                     const Eigen::Matrix<double, 8, 8>& homography_covariance, double noise_scale,
+                                     bool estimate_scale);
+
 /// The relative tilt a frame's motion is measured with (frame_tracker.cpp, every frame): zero unless the data make
 /// it significant (estimate.chi2 >= min_chi2), then the posterior mean under the prior N(0, prior_sigma_rad^2 I)
 /// (the wobble change expected since the keyframe, KeyframeTiltChain::ChangeSigma; +infinity: the data alone,
