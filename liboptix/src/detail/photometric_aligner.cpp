@@ -348,6 +348,7 @@ void RowIntervals(const cv::Mat& mask, std::vector<int>* lo, std::vector<int>* h
     }
   }
 }
+
 // The k-th smallest of the non-negative values (k < size): the value std::nth_element places at k, found by one
 // histogram pass over the values' top bits (exponent and two mantissa bits, which order non-negative doubles; a
 // quarter octave per bucket between 2^-20 and 2^12, the ends open) and a selection among those of the k-th value's
@@ -372,7 +373,6 @@ double KthSmallestNonNegative(std::vector<double>* values, std::size_t k) {
   std::nth_element(values->begin(), kth, end);
   return *kth;
 }
-
 
 }  // namespace
 
