@@ -17,11 +17,13 @@
 // cores, OpenCV's pool would only oversubscribe them, and single-thread figures must really use one core.
 //
 // Usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes "1288x964 644x482"] [--pattern NAME]
-//                    [--modes "optix thesis every-frame"] [--cache DIR]
+//                    [--modes "optix thesis every-frame"] [--cache DIR] [--deferred L]
 // Defaults: 90 frames per size, the thesis "oblique" pattern at 150 mm/s, 30 fps (about 2 minutes on 2 cores).
 // --modes: which runs to time (every-frame: optix with direct_tracking off). --cache DIR: rendered frames are
 // written there as PNG (lossless) on the first run and read back on later runs with the same arguments (rendering
-// is most of the benchmark's time; the frames are identical either way).
+// is most of the benchmark's time; the frames are identical either way). --deferred L: optix runs with
+// FrameTrackerOptions::deferred_keyframe_frames = L (default 0, the library default: synchronous switches); the
+// pipelined run then does the deferred switches' work on the tracker's keyframe worker.
 #include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/loop_closer.hpp"
@@ -62,6 +64,7 @@ struct Args {
   std::string pattern = "oblique";
   bool optix = true, thesis = true, every_frame = true;
   std::string cache_dir;
+  int deferred_frames = 0;  // FrameTrackerOptions::deferred_keyframe_frames of the optix runs
 };
 
 bool Parse(int argc, char** argv, Args* args) {
@@ -83,6 +86,8 @@ bool Parse(int argc, char** argv, Args* args) {
       args->pattern = value;
     } else if (flag == "--cache") {
       args->cache_dir = value;
+    } else if (flag == "--deferred") {
+      args->deferred_frames = std::atoi(value.c_str());
     } else if (flag == "--modes") {
       args->optix = args->thesis = args->every_frame = false;
       std::istringstream in(value);
@@ -262,11 +267,13 @@ struct Consumer {
   FrameTracker tracker;
   PoseAccumulator accumulator;
   LoopCloser closer;
-  Consumer(const CameraCalibration& calibration, TrackerMode mode, bool direct = true, bool keyframe_worker = false)
-      : tracker(calibration, [mode, direct, keyframe_worker] {
+  Consumer(const CameraCalibration& calibration, TrackerMode mode, bool direct, int deferred_frames,
+           bool keyframe_worker)
+      : tracker(calibration, [mode, direct, deferred_frames, keyframe_worker] {
           FrameTrackerOptions o;
           o.mode = mode;
           o.direct_tracking = direct;
+          o.deferred_keyframe_frames = mode == TrackerMode::kOptix ? deferred_frames : 0;
           o.keyframe_worker = keyframe_worker;
           return o;
         }()),
@@ -316,8 +323,8 @@ struct Consumer {
   }
 };
 
-RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
-  Consumer consumer(seq.calibration, mode, direct);
+RunStats RunSingle(const Sequence& seq, TrackerMode mode, int deferred_frames, bool direct = true) {
+  Consumer consumer(seq.calibration, mode, direct, deferred_frames, /*keyframe_worker=*/false);
   RunStats stats;
   cv::Mat rectified;
   for (std::size_t k = 0; k < seq.frames.size(); ++k) {
@@ -366,10 +373,11 @@ RunStats RunSingle(const Sequence& seq, TrackerMode mode, bool direct = true) {
   return stats;
 }
 
-RunStats RunPipelined(const Sequence& seq, TrackerMode mode) {
-  // The deferred keyframe switches' work on the tracker's worker thread (FrameTrackerOptions::keyframe_worker; the
-  // same results as inline), its CPU time counted on the rectify thread's core below.
-  Consumer consumer(seq.calibration, mode, /*direct=*/true, /*keyframe_worker=*/true);
+RunStats RunPipelined(const Sequence& seq, TrackerMode mode, int deferred_frames) {
+  // With deferred_frames > 0 the deferred keyframe switches' work runs on the tracker's worker thread
+  // (FrameTrackerOptions::keyframe_worker; the same results as inline), its CPU time counted on the rectify
+  // thread's core below. With 0 (the library default) every switch runs on the track thread.
+  Consumer consumer(seq.calibration, mode, /*direct=*/true, deferred_frames, /*keyframe_worker=*/true);
   RunStats stats;
   constexpr int kSlots = 3;
   std::vector<cv::Mat> slots(kSlots);
@@ -449,7 +457,7 @@ int main(int argc, char** argv) {
   Args args;
   if (!Parse(argc, argv, &args)) {
     std::cerr << "usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes \"1288x964 644x482\"] "
-                 "[--pattern NAME] [--modes \"optix thesis every-frame\"] [--cache DIR]\n";
+                 "[--pattern NAME] [--modes \"optix thesis every-frame\"] [--cache DIR] [--deferred L]\n";
     return 2;
   }
   char date[64];
@@ -479,9 +487,10 @@ int main(int argc, char** argv) {
       Row row;
       row.size = std::to_string(width) + "x" + std::to_string(height);
       row.mode = mode;
-      row.single = RunSingle(seq, mode);
-      row.pipelined = RunPipelined(seq, mode);
-      if (mode == TrackerMode::kOptix && args.every_frame) row.every_frame = RunSingle(seq, mode, false);
+      row.single = RunSingle(seq, mode, args.deferred_frames);
+      row.pipelined = RunPipelined(seq, mode, args.deferred_frames);
+      if (mode == TrackerMode::kOptix && args.every_frame)
+        row.every_frame = RunSingle(seq, mode, args.deferred_frames, false);
       rows.push_back(std::move(row));
     }
     cv::setNumThreads(-1);
@@ -514,8 +523,8 @@ int main(int argc, char** argv) {
   }
   std::printf("\nEnd to end (remap + track; decode and loop closure excluded): frames/s on one thread (wall clock "
               "and thread CPU time) and pipelined on two threads (rectify thread -> track thread, which also runs "
-              "the loop closer; optix: deferred keyframe switches on the tracker's keyframe worker; CPU: the busier "
-              "core, the track thread or the rectify thread plus the keyframe worker), frame-to-pose latency, and "
+              "the loop closer; optix with --deferred L > 0: the deferred keyframe switches' work on the tracker's keyframe "
+              "worker; CPU: the busier core, the track thread or the rectify thread plus the keyframe worker), frame-to-pose latency, and "
               "optix / thesis frames/s.\n\n");
   std::printf("| size | mode | frames/s 1 thread | frames/s 1 thread CPU | frames/s 2 threads | frames/s 2 threads "
               "CPU | latency median ms | latency p99 ms | pipelined latency median ms | optix / thesis 1 thread | "
