@@ -4,15 +4,15 @@
 // frame-pair refinement (0.02 px / 0.002 deg) from the first keyframe, and as accurate as a synchronous switch's
 // after it.
 #include "optix/frame_tracker.hpp"
-#include "optix/sim/floor_texture.hpp"
-#include "optix/sim/renderer.hpp"
 #include "sim_test_cameras.hpp"
+#include "sim_test_sequences.hpp"
 
 #include <catch2/catch.hpp>
 #include <opencv2/core.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 using namespace optix;
@@ -28,20 +28,9 @@ struct Sequence {
 
 Sequence Render(int num_frames) {
   Sequence s;
-  sim::TextureOptions texture_options;
-  texture_options.kind = sim::TextureKind::kTerrazzo;
-  texture_options.seed = 9;
-  const auto texture = sim::MakeFloorTexture(texture_options);
-  sim::RenderOptions render;
-  render.max_time_samples = 1;
-  render.supersampling = 1;
-  const SE2 step(1.0, 4.0, DegToRad(0.3));
-  SE2 T_world_cam(20.0, 30.0, -0.2);
-  for (int k = 0; k < num_frames; ++k) {
-    s.frames.push_back(sim::RenderFrame(*texture, s.calib, T_world_cam, T_world_cam, render, 100 + k));
-    s.T_world_cam.push_back(T_world_cam);
-    T_world_cam = T_world_cam * step;
-  }
+  sim::testing::SteppedSequence rendered = sim::testing::RenderSteppedTerrazzo(s.calib, num_frames);
+  s.frames = std::move(rendered.frames);
+  s.T_world_cam = std::move(rendered.T_world_cam);
   return s;
 }
 

@@ -1,9 +1,8 @@
 // FrameTracker::PrepareHalf + TrackHalf (the two-thread pipeline's stages, issue 8) give Track's results bit for
 // bit, with PrepareHalf running on another thread while the tracker tracks an earlier frame.
 #include "optix/frame_tracker.hpp"
-#include "optix/sim/floor_texture.hpp"
-#include "optix/sim/renderer.hpp"
 #include "sim_test_cameras.hpp"
+#include "sim_test_sequences.hpp"
 
 #include <catch2/catch.hpp>
 #include <opencv2/core.hpp>
@@ -18,22 +17,9 @@ using namespace optix;
 TEST_CASE("PrepareHalf on a second thread + TrackHalf equal Track bit for bit", "[frame_tracker][pipeline]") {
   const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
   FrameTrackerOptions options;
-  sim::TextureOptions texture_options;
-  texture_options.kind = sim::TextureKind::kTerrazzo;
-  texture_options.seed = 9;
-  const auto texture = sim::MakeFloorTexture(texture_options);
-  sim::RenderOptions render;
-  render.max_time_samples = 1;
-  render.supersampling = 1;
   // 4 mm and 0.3 deg a frame: keyframe switches and feature frames happen inside the run.
-  const SE2 step(1.0, 4.0, DegToRad(0.3));
   constexpr int kFrames = 40, kSlots = 3;
-  std::vector<cv::Mat> frames;
-  SE2 T_world_cam(20.0, 30.0, -0.2);
-  for (int k = 0; k < kFrames; ++k) {
-    frames.push_back(sim::RenderFrame(*texture, calib, T_world_cam, T_world_cam, render, 100 + k));
-    T_world_cam = T_world_cam * step;
-  }
+  const std::vector<cv::Mat> frames = sim::testing::RenderSteppedTerrazzo(calib, kFrames).frames;
   auto t_ns = [](int k) { return static_cast<TimestampNs>(k * 33333333LL); };
   FrameTracker reference(calib, options);
   std::vector<TrackResult> expected;
