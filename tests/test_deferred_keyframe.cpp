@@ -6,6 +6,7 @@
 #include "optix/frame_tracker.hpp"
 #include "sim_test_cameras.hpp"
 #include "sim_test_sequences.hpp"
+#include "track_result_checks.hpp"
 
 #include <catch2/catch.hpp>
 #include <opencv2/core.hpp>
@@ -53,12 +54,7 @@ TEST_CASE("Deferred keyframe switch: the same results with the switch work on th
     const TrackResult r = worker_tracker.Track(s.frames[k], FrameTime(static_cast<int>(k)));
     INFO("frame " << k << ": " << TrackPathName(e.timing.path) << " " << TrackStatusName(e.status) << " " << e.reason);
     CHECK(e.status == TrackStatus::kOk);
-    CHECK(r.status == e.status);
-    CHECK(r.timing.path == e.timing.path);
-    CHECK(r.keyframe_changed == e.keyframe_changed);
-    CHECK(r.T_prev_cur.x_mm() == e.T_prev_cur.x_mm());
-    CHECK(r.T_prev_cur.y_mm() == e.T_prev_cur.y_mm());
-    CHECK(r.T_prev_cur.yaw_rad() == e.T_prev_cur.yaw_rad());
+    testing::CheckSameFrameMotion(r, e);
     CHECK(r.T_key_cur.x_mm() == e.T_key_cur.x_mm());
     CHECK(r.T_key_cur.y_mm() == e.T_key_cur.y_mm());
     CHECK(r.T_key_cur.yaw_rad() == e.T_key_cur.yaw_rad());

@@ -3,6 +3,7 @@
 #include "optix/frame_tracker.hpp"
 #include "sim_test_cameras.hpp"
 #include "sim_test_sequences.hpp"
+#include "track_result_checks.hpp"
 
 #include <catch2/catch.hpp>
 #include <opencv2/core.hpp>
@@ -59,12 +60,7 @@ TEST_CASE("PrepareHalf on a second thread + TrackHalf equal Track bit for bit", 
     changed.notify_all();
     const TrackResult& e = expected[static_cast<std::size_t>(k)];
     INFO("frame " << k << ": " << TrackPathName(e.timing.path) << " " << TrackStatusName(e.status));
-    CHECK(r.status == e.status);
-    CHECK(r.timing.path == e.timing.path);
-    CHECK(r.keyframe_changed == e.keyframe_changed);
-    CHECK(r.T_prev_cur.x_mm() == e.T_prev_cur.x_mm());
-    CHECK(r.T_prev_cur.y_mm() == e.T_prev_cur.y_mm());
-    CHECK(r.T_prev_cur.yaw_rad() == e.T_prev_cur.yaw_rad());
+    testing::CheckSameFrameMotion(r, e);
     if (e.keyframe_changed) ++keyframes;
     if (e.timing.path != TrackPath::kDirect) ++feature_frames;
   }
