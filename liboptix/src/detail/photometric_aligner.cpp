@@ -907,11 +907,25 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   Eigen::Matrix3d H = *H_io;
   Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Zero();
   result->num_template_pixels = n;
+  // Huber M-estimate's covariance (E psi^2 / E psi', psi' = 1 below the threshold) in the increment's parameters,
+  // of the last iteration that solved: formed once on the way out (only the last one is read; A is what that
+  // iteration solved with, since it is only rebuilt before the solve of the first two iterations).
+  double residual_var = -1.0;  // < 0: no iteration solved yet (covariance left as it is)
+  auto set_covariance = [&] {
+    if (residual_var < 0.0) return;
+    if (dof == 8) {
+      result->covariance = residual_var * A.inverse();
+    } else {
+      const Eigen::Matrix4d A4 = basis.transpose() * A * basis;
+      result->covariance = residual_var * basis * A4.inverse() * basis.transpose();
+    }
+  };
 
   for (int it = 0; it < max_iterations; ++it) {
     // The view-compacted dense set holds every pixel an iterate can use only while it stays near the start.
     if (level == 0 && !dense_.full && DenseViewLeft(H)) {
       dense_.left_view = true;
+      set_covariance();
       return false;
     }
     result->iterations = it + 1;
@@ -981,7 +995,10 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       ++count;
     }
     result->num_pixels = count;
-    if (count < 8 * dof) return false;
+    if (count < 8 * dof) {
+      set_covariance();
+      return false;
+    }
 
     // Photometric gain and offset: weighted least squares of sampled = gain * template + offset.
     {
@@ -1042,19 +1059,19 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     result->rms = std::sqrt(sum2 / count);
     result->inlier_fraction = static_cast<double>(inliers) / count;
     result->num_inliers = inliers;
-    // Huber M-estimate's covariance (E psi^2 / E psi', psi' = 1 below the threshold) in the increment's parameters.
-    const double residual_var = sum_we2 / std::max(1, inliers - dof);
+    residual_var = sum_we2 / std::max(1, inliers - dof);
     Eigen::Matrix<double, 8, 1> delta;
     if (dof == 8) {
       delta = A.ldlt().solve(b);
-      result->covariance = residual_var * A.inverse();
     } else {
       const Eigen::Matrix4d A4 = basis.transpose() * A * basis;
       const Eigen::Vector4d b4 = basis.transpose() * b;
       delta = basis * A4.ldlt().solve(b4);
-      result->covariance = residual_var * basis * A4.inverse() * basis.transpose();
     }
-    if (!delta.allFinite()) return false;
+    if (!delta.allFinite()) {
+      set_covariance();
+      return false;
+    }
     const Eigen::Matrix3d step = Eigen::Matrix3d::Identity() + Generator(delta);
     H = H * step.inverse();
     H /= H(2, 2);
@@ -1070,6 +1087,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     *H_io = H;
     if (moved < epsilon_px) break;
   }
+  set_covariance();
   return H.allFinite();
 }
 
