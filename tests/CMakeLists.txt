@@ -68,6 +68,8 @@ optix_add_test(test_tracker_facade SOURCES test_tracker_facade.cpp LIBS optix op
 optix_add_test(test_tracker_safety SOURCES test_tracker_safety.cpp LIBS optix optix_sim)
 # A drape appearing mid-motion: the direct path's floor-distance step check (issue 9's rule).
 optix_add_test(test_tracker_drape_onset SOURCES test_tracker_drape_onset.cpp LIBS optix optix_sim)
+# A switch frame whose wobble changed beyond the correction limit, with the per-frame relative tilt (issue 4).
+optix_add_test(test_tracker_relative_tilt SOURCES test_tracker_relative_tilt.cpp LIBS optix optix_sim)
 optix_add_test(test_switch_check SOURCES test_switch_check.cpp LIBS optix optix_sim)
 # Content fixed in the image (drape, sheet, hot spots) masked out of the tracker (issue 4).
 optix_add_test(test_static_region_mask SOURCES test_static_region_mask.cpp LIBS optix optix_sim)
