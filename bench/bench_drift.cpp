@@ -68,7 +68,8 @@
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
 //   off; reltilt-on: estimate_relative_tilt on (per-frame relative tilt, significance-gated); kftilt-off:
 //   estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
-//   off; raw-chain: floor_chain_filter off; sync-switch: deferred_keyframe_frames = 0).
+//   off; raw-chain: floor_chain_filter off; sync-switch: deferred_keyframe_frames = 0; bilinear-l1:
+//   bspline_level1 off).
 // --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
 //   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost, the tracker's floor distance and the true
 //   one at the camera, mm) for error analysis.
@@ -142,7 +143,8 @@ std::vector<std::string> Split(const std::string& text) {
 }
 
 constexpr const char* kVariantWords =
-    "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain, sync-switch";
+    "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain, sync-switch, "
+    "bilinear-l1";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
 // False on an unknown word.
@@ -171,6 +173,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->floor_chain_filter = false;  // floor-distance chain: each switch's ratio as measured
     } else if (word == "sync-switch") {
       options->deferred_keyframe_frames = 0;  // every keyframe switch synchronous (no deferred candidate)
+    } else if (word == "bilinear-l1") {
+      options->bspline_level1 = false;  // pyramid level 1 sampled bilinearly (its sub-pixel phase bias)
     } else {
       return false;
     }

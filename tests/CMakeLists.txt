@@ -76,6 +76,9 @@ optix_add_test(test_static_region_mask SOURCES test_static_region_mask.cpp LIBS 
 target_include_directories(test_static_region_mask PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_photometric_dense_view SOURCES test_photometric_dense_view.cpp LIBS optix)
 target_include_directories(test_photometric_dense_view PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
+# Level-1 alignment free of the sub-pixel phase bias (issue 4: direct-frame scale lag).
+optix_add_test(test_level1_phase_bias SOURCES test_level1_phase_bias.cpp LIBS optix)
+target_include_directories(test_level1_phase_bias PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 # bench/update_results.sh's splice logic on fake benchmark output (bash + coreutils only).
 add_test(NAME test_update_results COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_update_results.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(test_update_results PROPERTIES TIMEOUT 300 LABELS bench)

@@ -256,6 +256,7 @@ struct FrameTracker::Impl {
     a.pixels_per_block = o.photometric_pixels_per_block;
     a.normalization_radius_px = o.photometric_normalization_radius_px;
     a.pyramid_pixels = o.direct_pixels;
+    a.bspline_level1 = o.bspline_level1;
     return a;
   }
 

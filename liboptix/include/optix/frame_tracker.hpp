@@ -106,6 +106,11 @@ struct FrameTrackerOptions {
   int feature_check_interval = 30;
   /// Template pixels of the direct alignment on pyramid level 1 (half resolution; level 2 keeps a quarter).
   int direct_pixels = 8000;
+  /// Pyramid level 1 (where a direct frame ends) is sampled with the cubic B-spline, the template's values and
+  /// gradients from the same spline (detail::PhotometricAlignerOptions::bspline_level1); false: bilinearly, whose
+  /// phase error biased a direct frame's shift periodically in its level-1 sub-pixel phase (up to ~0.09 px on
+  /// fine texture: the direct frames' scale lag, issue 4).
+  bool bspline_level1 = true;
   /// A direct result further than this from the constant-velocity prediction (px at the view's corners) is a
   /// sudden jump (kidnapping, a violated prior): the frame runs features (guided, then unguided).
   double direct_max_prior_deviation_px = 3.0;

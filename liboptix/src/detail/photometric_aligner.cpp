@@ -324,6 +324,36 @@ std::pair<float, float> GradientAt(const cv::Mat& image, cv::Point p) {
           0.5f * (static_cast<float>(image.ptr<T>(p.y + 1)[p.x]) - static_cast<float>(image.ptr<T>(p.y - 1)[p.x]))};
 }
 
+// Cubic B-spline weights of the four taps i - 1 .. i + 2 at fraction t in [0, 1) past tap i: beta3(t + 1), beta3(t),
+// beta3(1 - t), beta3(2 - t). Sampling an image with them (the B-spline approximation, no prefilter) at an integer
+// position gives its [1 4 1] / 6 smoothing; at fraction t the same smoothing shifted by t with a phase error about a
+// tenth of bilinear interpolation's (which Keys bicubic shares exactly), so a sub-pixel shift estimated on it is
+// nearly free of the pixel-locking bias (issue 4: the direct path's level-1 scale lag).
+inline void BSplineWeights(double t, double* w) {
+  const double m = 1.0 - t, t2 = t * t, m2 = m * m;
+  w[0] = m2 * m * (1.0 / 6.0);
+  w[1] = 2.0 / 3.0 - t2 + 0.5 * t2 * t;
+  w[2] = 2.0 / 3.0 - m2 + 0.5 * m2 * m;
+  w[3] = t2 * t * (1.0 / 6.0);
+}
+
+// The B-spline approximation of an 8-bit image at its pixel p (1 <= p < size - 1): value (the [1 4 1] / 6 smoothing
+// in both directions) and its exact gradient there (beta3'(+-1) = -+1/2, beta3'(0) = 0: the central difference of
+// the image smoothed [1 4 1] / 6 across it).
+void BSplineAt(const cv::Mat& image, cv::Point p, float* value, float* gx, float* gy) {
+  const unsigned char* up = image.ptr<unsigned char>(p.y - 1);
+  const unsigned char* row = image.ptr<unsigned char>(p.y);
+  const unsigned char* down = image.ptr<unsigned char>(p.y + 1);
+  const auto smooth = [](double a, double b, double c) { return (a + 4.0 * b + c) * (1.0 / 6.0); };
+  const int u = p.x;
+  const double left = smooth(up[u - 1], row[u - 1], down[u - 1]);
+  const double mid = smooth(up[u], row[u], down[u]);
+  const double right = smooth(up[u + 1], row[u + 1], down[u + 1]);
+  *value = static_cast<float>(smooth(left, mid, right));
+  *gx = static_cast<float>(0.5 * (right - left));
+  *gy = static_cast<float>(0.5 * (smooth(down[u - 1], down[u], down[u + 1]) - smooth(up[u - 1], up[u], up[u + 1])));
+}
+
 // Per row of a mask: its non-zero pixels as one interval [lo, hi] (an empty row: lo = 1, hi = 0), or lo = -1 when
 // they are not one interval. A sample's mask test then reads two small tables instead of the mask (AlignLevel:
 // sparse samples over the whole level miss the cache on the mask rows).
@@ -724,6 +754,7 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
   const int scale = 1 << level;
   const double focal_l = focal_px_ / scale;
   const double min_g = options_.min_gradient;
+  const bool bspline = level == 1 && options_.bspline_level1;
   const int rows = source.rows, cols = source.cols;
   const std::size_t most = static_cast<std::size_t>(rows / block + 1) * static_cast<std::size_t>(cols / block + 1) *
                            static_cast<std::size_t>(per_block);
@@ -770,9 +801,11 @@ void PhotometricAligner::BuildTemplateLevel(int level) {
         const double xn = (u0 - center_px_.x()) / focal_px_, yn = (v0 - center_px_.y()) / focal_px_;
         // Gradient of the normalized intensity with respect to normalized coordinates (the local mean's own
         // gradient is neglected: it changes the convergence rate, not the fixed point).
-        const auto [gx, gy] = GradientAt<unsigned char>(source, p);
+        float value = static_cast<float>(source.at<unsigned char>(p));
+        auto [gx, gy] = GradientAt<unsigned char>(source, p);
+        if (bspline) BSplineAt(source, p, &value, &gx, &gy);  // the model AlignLevel samples the frame with
         const double gu = gx * norm * focal_l, gv = gy * norm * focal_l;
-        t.Add(xn, yn, static_cast<float>(static_cast<float>(source.at<unsigned char>(p)) * norm), gu, gv);
+        t.Add(xn, yn, static_cast<float>(value * norm), gu, gv);
       }
     }
   }
@@ -889,6 +922,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   const cv::Mat& mask = geometry_.mask[level];
   const cv::Mat& raw = cur_.level[level];  // 8-bit (saturation test; level >= 1 also the intensities)
   const bool float_source = level == 0;
+  const bool bspline = level == 1 && options_.bspline_level1;  // the frame sampled with the cubic B-spline
   if (float_source) EnsureSmooth0(&cur_);
   const cv::Mat& smooth0 = cur_.smooth0;
   const int cols = raw.cols, rows = raw.rows;
@@ -987,8 +1021,25 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
           mean = (1.0 - gv) * ((1.0 - gu) * a + gu * b) + gv * ((1.0 - gu) * c + gu * d);
         }
         if (!(mean > 0.0)) continue;  // hot spot
-        const double s =
-            (1.0 - fv) * ((1.0 - fu) * r0[iu] + fu * r0[iu + 1]) + fv * ((1.0 - fu) * r1[iu] + fu * r1[iu + 1]);
+        double s;
+        if (bspline) {
+          // 4 x 4 taps (iu - 1 .. iu + 2): inside the level's mask erosion wherever the 2 x 2 core is valid.
+          if (iu < 1 || iv < 1 || iu + 2 >= cols || iv + 2 >= rows) continue;
+          double wu[4], wv[4];
+          BSplineWeights(fu, wu);
+          BSplineWeights(fv, wv);
+          s = 0.0;
+          int brightest = 0;
+          for (int k = 0; k < 4; ++k) {
+            const unsigned char* r = raw.ptr<unsigned char>(iv - 1 + k) + (iu - 1);
+            brightest = std::max({brightest, static_cast<int>(r[0]), static_cast<int>(r[1]), static_cast<int>(r[2]),
+                                  static_cast<int>(r[3])});
+            s += wv[k] * (wu[0] * r[0] + wu[1] * r[1] + wu[2] * r[2] + wu[3] * r[3]);
+          }
+          if (brightest >= sat) continue;
+        } else {
+          s = (1.0 - fv) * ((1.0 - fu) * r0[iu] + fu * r0[iu + 1]) + fv * ((1.0 - fu) * r1[iu] + fu * r1[iu + 1]);
+        }
         t.sampled[i] = static_cast<float>(100.0 * s / mean);
       }
       t.used[i] = 1;

@@ -12,7 +12,9 @@
 // refinement, run where an estimate accumulates; the session-1 computation, unchanged) and a sparse set on each
 // level 1..coarsest_level (pyramid_pixels: the cheap per-frame direct alignment), whose intensities are divided by
 // a local mean computed once per image on level 2 (bilinearly interpolated). Each level applies the same operator
-// to template and frame, so the alignment stays unbiased under camera-fixed illumination.
+// to template and frame, so the alignment stays unbiased under camera-fixed illumination. Levels >= 2 sample the
+// frame bilinearly; level 1, where the direct path ends, with the cubic B-spline (bspline_level1: no sub-pixel
+// phase bias).
 //
 // Cost model. SetTemplate (a keyframe) processes the whole image; PrepareFrame builds the two pyrDown levels and
 // the local mean (about two quarter-image passes); Align touches only the template pixels. After the first call
@@ -67,6 +69,12 @@ struct PhotometricAlignerOptions {
   /// Iterations and convergence threshold (that level's px) on each pyramid level.
   int pyramid_max_iterations = 12;
   double pyramid_epsilon_px = 2e-3;
+  /// Level 1 (where the direct path ends) is sampled with the cubic B-spline (4 x 4 taps of the 8-bit level; the
+  /// template's values and gradients from the same spline at its pixels, i.e. its [1 4 1] / 6 smoothing) instead of
+  /// bilinearly. Bilinear interpolation (and Keys bicubic, whose phase response is the same) shifts fine texture
+  /// by up to ~0.07 px at a quarter-pixel phase, which biases the estimated shift periodically in its sub-pixel
+  /// phase (pixel locking: ~0.045 level-1 px on a fine floor texture); the B-spline's phase error is ~10x smaller.
+  bool bspline_level1 = true;
   /// Build the dense level-0 set at each level-0 Align from the blocks that can land in that frame's view (the
   /// same results as the whole set: less work where part of the keyframe has left the view, as at a keyframe
   /// switch); false: every block, at SetTemplate*.
