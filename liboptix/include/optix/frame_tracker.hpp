@@ -78,8 +78,10 @@ struct FrameTrackerOptions {
   bool photometric_refinement = true;
   /// Iterations per pyramid level.
   int photometric_max_iterations = 30;
-  /// Stop when the update is below this, px (translation) / px-equivalent at the image radius (rotation).
-  double photometric_epsilon_px = 1e-4;
+  /// Stop when the update is below this, px (translation) / px-equivalent at the image radius (rotation); the
+  /// dense level 0 (keyframe switch, first pair). 1e-3: the updates shrink ~10x per iteration there, so what is
+  /// left is ~1e-4 px (1288x964 switches: poses within 3e-6 mm of 1e-4's, one iteration fewer; issue 8).
+  double photometric_epsilon_px = 1e-3;
   /// Reject the photometric result when it moves further than this from the feature fit, px.
   double photometric_max_correction_px = 2.0;
   /// Pixel selection: the photometric_pixels_per_block strongest-gradient pixels of every block of

@@ -940,6 +940,14 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   std::fill(t.weight.begin(), t.weight.end(), 1.0);
   Eigen::Matrix3d H = *H_io;
   Eigen::Matrix<double, 8, 8> A = Eigen::Matrix<double, 8, 8>::Zero();
+  // Level 0 (the dense refinement: a keyframe switch, a first pair) solves with the Huber cost's Newton matrix,
+  // whose second derivative psi' is 1 inside the threshold and 0 outside: A sums the inliers' j j^T only, A_out the
+  // others' w j j^T. The fixed point sum psi(e) j = 0 is the same as with the IRLS matrix A + A_out, but the IRLS
+  // step falls short by the outliers' share (each iteration left ~0.22 of the update at 1288x964, about 0.1 now:
+  // a switch 6 -> 5 iterations, a first pair 4 -> 2; issue 8). The covariance stays the IRLS one (A + A_out).
+  // Levels >= 1 (the direct path) keep the IRLS matrix.
+  const bool newton = level == 0;
+  Eigen::Matrix<double, 8, 8> A_out = Eigen::Matrix<double, 8, 8>::Zero();
   result->num_template_pixels = n;
   // Huber M-estimate's covariance (E psi^2 / E psi', psi' = 1 below the threshold) in the increment's parameters,
   // of the last iteration that solved: formed once on the way out (only the last one is read; A is what that
@@ -947,10 +955,11 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   double residual_var = -1.0;  // < 0: no iteration solved yet (covariance left as it is)
   auto set_covariance = [&] {
     if (residual_var < 0.0) return;
+    const Eigen::Matrix<double, 8, 8> A_cov = newton ? Eigen::Matrix<double, 8, 8>(A + A_out) : A;
     if (dof == 8) {
-      result->covariance = residual_var * A.inverse();
+      result->covariance = residual_var * A_cov.inverse();
     } else {
-      const Eigen::Matrix4d A4 = basis.transpose() * A * basis;
+      const Eigen::Matrix4d A4 = basis.transpose() * A_cov * basis;
       result->covariance = residual_var * basis * A4.inverse() * basis.transpose();
     }
   };
@@ -1084,6 +1093,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     // dense level 0 the iteration counts stay the same: bench_speed, issue 8).
     const bool rebuild = it < 2;
     if (rebuild) A.setZero();
+    if (rebuild && newton) A_out.setZero();
     Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
     double sum2 = 0.0, sum_we2 = 0.0;
     int inliers = 0;
@@ -1099,14 +1109,16 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       if (rebuild) {
         // Upper triangle of A += w j j^T, written out (Eigen's rankUpdate is not inlined for this size; the same
         // products in the same order).
+        Eigen::Matrix<double, 8, 8>& M = newton && ae > k ? A_out : A;
         for (int c = 0; c < 8; ++c) {
           const double wc = w * j(c);
-          for (int r = 0; r <= c; ++r) A(r, c) += wc * j(r);
+          for (int r = 0; r <= c; ++r) M(r, c) += wc * j(r);
         }
       }
       b += (w * e) * j;
     }
     if (rebuild) A.triangularView<Eigen::StrictlyLower>() = A.transpose();
+    if (rebuild && newton) A_out.triangularView<Eigen::StrictlyLower>() = A_out.transpose();
     result->rms = std::sqrt(sum2 / count);
     result->inlier_fraction = static_cast<double>(inliers) / count;
     result->num_inliers = inliers;
