@@ -1,6 +1,6 @@
 // FrameTracker with the per-frame relative tilt (FrameTrackerOptions::estimate_relative_tilt): a keyframe switch
 // whose wobble changed by more than the refinement's correction limit is still refined, measured with its relative
-// tilt and feeds the keyframe tilt chain.
+// tilt and feeds the keyframe tilt chain; the reported floor normal is the frame's.
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/floor_texture.hpp"
 #include "optix/sim/renderer.hpp"
@@ -11,6 +11,7 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 
 using namespace optix;
@@ -64,5 +65,9 @@ TEST_CASE("A switch frame whose wobble changed beyond the correction limit is re
   const double error_px = error.translation_mm().norm() / mm_per_px;
   // Without the relative tilt the error is the view shift.
   CHECK(error_px < 0.3);
+  // The reported floor normal is the frame's: the calibrated one turned by the keyframe's tilt and the relative
+  // tilt (a normal turned the other way would be 0.7 deg off here).
+  const Eigen::Vector3d true_normal = Wobbled(calib, w, -w).floor_normal_cam;
+  CHECK(RadToDeg(std::acos(std::min(1.0, r1.floor_normal_cam.dot(true_normal)))) < 0.03);
   CHECK(std::abs(error.yaw_deg()) < 0.05);
 }

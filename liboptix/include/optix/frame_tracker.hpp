@@ -187,10 +187,17 @@ struct FrameTrackerOptions {
   /// through the model fit, over a floor of homography_noise_px per grid point (twice that on pyramid level 1:
   /// direct frames). Needs estimate_keyframe_tilt. See detail::FitRelativeTilt / GatedRelativeTilt
   /// (liboptix/src/detail/planar_motion.hpp). With this noise model clean-floor frames stay below the gate
-  /// (bench_drift clean rows identical with it on) and test_tracker_drape_onset passes with it on. Off by default
-  /// for now: on 644x482 terrazzo realistic frames it lowers the rotation worst-leg error 0.227 -> 0.042 % and the
-  /// side-to-side envelope 0.84 -> 0.23 %, but the side-to-side worst leg grows 0.101 -> 0.140 % (speckle:
-  /// 0.109 -> 0.365 %, final 0.061 -> 0.134 %) (bench_drift --variants reltilt-on).
+  /// (bench_drift clean rows identical with it on) and test_tracker_drape_onset passes with it on. A switch frame
+  /// compares its refinement with the feature fit through the motion with the keyframe's tilt (the feature fit
+  /// takes the wobble's view shift into its translation), so switches across a large wobble change keep their
+  /// refinement and tilt fit. Same-binary on vs off (bench_drift --variants reltilt-on, 644x482 realistic s1):
+  /// straight terrazzo 0.072 -> 0.040 % (leg 0.195 -> 0.161 %, max 1.56 -> 0.85 mm); side-to-side envelope
+  /// 0.84 -> 0.23 % (terrazzo) / 0.85 -> 0.27 % (speckle), max 1.65 -> 1.08 / 1.61 -> 1.09 mm, but worst leg
+  /// 0.101 -> 0.140 / 0.109 -> 0.134 % (at the floor wave's bound, 0.128 %: the held tilt's view shift partly
+  /// cancelled the wave's scale error on that leg). Off by default because tests/test_tracker_safety's two-motion
+  /// case fails with it on: a sheet sliding over half the view pulls the homography's perspective row, and after
+  /// the keyframe tilt chain's walk rate has grown on such switches the gate passes it as a relative tilt
+  /// (a direct frame ok, 1.5 mm off).
   bool estimate_relative_tilt = false;
   /// Significance a frame's relative tilt must reach to be used (chi-square, 2 degrees of freedom; 13.8: 0.1 % of
   /// noise-only frames pass); >= 0.
