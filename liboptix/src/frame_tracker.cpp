@@ -121,6 +121,11 @@ namespace {
 
 // Coarsest pyramid level of the direct alignment (level 2: a quarter of the rectified resolution).
 constexpr int kDirectCoarsestLevel = 2;
+// The direct frame's warp check uses one keyframe block in 4 or 2 where that still leaves this many textured
+// blocks (detail::WarpAgreementOptions::subsample_min_blocks; issue 8: it was a third of a 1288x964 direct frame).
+// Shares over 1000 evenly spread blocks carry a standard error of at most 1.6 %; images with fewer blocks (644x482
+// and below) are checked on every block.
+constexpr int kDirectCheckMinBlocks = 1000;
 // A frame's relative tilt beyond the wobble prior's 99.9 % region (chi-square, 2 degrees of freedom) is not a
 // wobble: an occluder or a second motion pulled the alignment (detail::GatedRelativeTilt).
 constexpr double kMaxRelativeTiltPriorChi2 = 13.8;
@@ -334,6 +339,7 @@ struct FrameTracker::Impl {
       o.min_shift_gradient *= 2.0;
       o.max_block_shift_px *= 0.5;
       o.outlier_shift_px *= 0.5;
+      o.subsample_min_blocks = kDirectCheckMinBlocks;
       detail::WarpAgreement a = detail::MeasureWarpAgreement(aligner.template_level(1), *half_frame, CheckMask(1),
                                                              H_cur_key, 0.5 * principal_px, 0.5 * focal_px, o,
                                                              &check_workspace);
@@ -747,15 +753,13 @@ void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_dis
 }
 
 Eigen::Vector3d FrameTracker::Impl::FloorNormalCam(const Eigen::Vector2d& tilt_rad) const {
-  // Online normal: the calibrated one turned by the estimated tilt of the virtual camera. The rectified view is
-  // the true nadir view through G(tilt) (planar_motion.hpp: x = G n), i.e. G = R_virtual^T R_true_virtual, so the
-  // true virtual z axis (toward the floor, along the normal) is G z in the calibrated virtual frame.
+  // Online normal: the calibrated one turned by the estimated tilt of the virtual camera.
   const Eigen::Matrix3d& R = camera.R_optical_floor();
   const Eigen::Matrix3d G = detail::TiltHomography(tilt_rad);
   // Virtual camera axes in the optical frame: x = floor X, y = -floor Y, z = -floor Z (down).
   Eigen::Matrix3d R_optical_virtual;
   R_optical_virtual << R.col(0), -R.col(1), -R.col(2);
-  return (R_optical_virtual * G * Eigen::Vector3d(0, 0, 1)).normalized();
+  return (R_optical_virtual * G.transpose() * Eigen::Vector3d(0, 0, 1)).normalized();
 }
 
 detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_key_cur,

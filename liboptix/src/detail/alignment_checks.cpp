@@ -26,7 +26,7 @@ bool SameContent(const cv::Mat& a, const cv::Mat& b) {
 // as the per-frame pass, over the keyframe only. A block is kept when every sample is valid in the keyframe and has
 // its gradient neighbours, and its keyframe variance reaches min_var (other blocks never count).
 void BuildKeyCache(const cv::Mat& key, const cv::Mat& valid_mask, const Eigen::Vector2d& center_px, double focal_px,
-                   int block, int step, double min_var, WarpAgreementWorkspace::KeyCache* cache) {
+                   int block, int step, int subsample_min, double min_var, WarpAgreementWorkspace::KeyCache* cache) {
   key.copyTo(cache->key);
   valid_mask.copyTo(cache->mask);
   cache->cx = center_px.x();
@@ -34,6 +34,7 @@ void BuildKeyCache(const cv::Mat& key, const cv::Mat& valid_mask, const Eigen::V
   cache->focal = focal_px;
   cache->block = block;
   cache->step = step;
+  cache->subsample_min = subsample_min;
   cache->min_var = min_var;
   cache->xn.resize(static_cast<std::size_t>(key.cols));
   cache->yn.resize(static_cast<std::size_t>(key.rows));
@@ -103,17 +104,40 @@ void BuildKeyCache(const cv::Mat& key, const cv::Mat& valid_mask, const Eigen::V
       cache->key_blocks.push_back(kb);
     }
   }
+  // One block in s of the grid where enough stay (WarpAgreementOptions::subsample_min_blocks), in the same order.
+  cache->stride = 1;
+  auto kept = [block](const WarpAgreementWorkspace::KeyBlock& kb, int s) {
+    return (kb.bx / block + (s / 2) * (kb.by / block)) % s == 0;
+  };
+  if (subsample_min > 0 && static_cast<int>(cache->key_blocks.size()) > subsample_min) {
+    for (int s : {4, 2}) {
+      const auto n = std::count_if(cache->key_blocks.begin(), cache->key_blocks.end(),
+                                   [&](const WarpAgreementWorkspace::KeyBlock& kb) { return kept(kb, s); });
+      if (n >= subsample_min) {
+        cache->stride = s;
+        break;
+      }
+    }
+  }
+  if (cache->stride > 1) {
+    const int s = cache->stride;
+    cache->key_blocks.erase(std::remove_if(cache->key_blocks.begin(), cache->key_blocks.end(),
+                                           [&](const WarpAgreementWorkspace::KeyBlock& kb) { return !kept(kb, s); }),
+                            cache->key_blocks.end());
+  }
   cache->valid = true;
 }
 
 // The workspace's cache for these inputs, built when none matches (the least recently used one is replaced).
 const WarpAgreementWorkspace::KeyCache& KeyCacheFor(const cv::Mat& key, const cv::Mat& valid_mask,
                                                     const Eigen::Vector2d& center_px, double focal_px, int block,
-                                                    int step, double min_var, WarpAgreementWorkspace* ws) {
+                                                    int step, int subsample_min, double min_var,
+                                                    WarpAgreementWorkspace* ws) {
   ++ws->uses;
   for (WarpAgreementWorkspace::KeyCache& c : ws->caches) {
-    if (c.valid && c.block == block && c.step == step && c.min_var == min_var && c.cx == center_px.x() &&
-        c.cy == center_px.y() && c.focal == focal_px && SameContent(c.key, key) && SameContent(c.mask, valid_mask)) {
+    if (c.valid && c.block == block && c.step == step && c.subsample_min == subsample_min && c.min_var == min_var &&
+        c.cx == center_px.x() && c.cy == center_px.y() && c.focal == focal_px && SameContent(c.key, key) &&
+        SameContent(c.mask, valid_mask)) {
       c.last_use = ws->uses;
       return c;
     }
@@ -127,7 +151,7 @@ const WarpAgreementWorkspace::KeyCache& KeyCacheFor(const cv::Mat& key, const cv
     for (WarpAgreementWorkspace::KeyCache& c : ws->caches)
       if (!c.valid || c.last_use < target->last_use) target = &c;
   }
-  BuildKeyCache(key, valid_mask, center_px, focal_px, block, step, min_var, target);
+  BuildKeyCache(key, valid_mask, center_px, focal_px, block, step, subsample_min, min_var, target);
   target->last_use = ws->uses;
   return *target;
 }
@@ -154,7 +178,8 @@ WarpAgreement MeasureWarpAgreement(const cv::Mat& key, const cv::Mat& cur, const
   const double min_var = options.min_block_std * options.min_block_std;
   // The keyframe side (blocks complete and textured in the keyframe, their sums): once per keyframe.
   const WarpAgreementWorkspace::KeyCache& cache =
-      KeyCacheFor(key, valid_mask, center_px, focal_px, block, step, min_var, &ws);
+      KeyCacheFor(key, valid_mask, center_px, focal_px, block, step, std::max(0, options.subsample_min_blocks), min_var,
+                  &ws);
   const double h00 = H_cur_key(0, 0), h01 = H_cur_key(0, 1), h02 = H_cur_key(0, 2);
   const double h10 = H_cur_key(1, 0), h11 = H_cur_key(1, 1), h12 = H_cur_key(1, 2);
   const double h20 = H_cur_key(2, 0), h21 = H_cur_key(2, 1), h22 = H_cur_key(2, 2);

@@ -37,6 +37,13 @@ struct WarpAgreementOptions {
   int block_px = 16;
   /// Sample spacing inside a block, px (block_px / sample_step_px samples per row).
   int sample_step_px = 2;
+  /// Cost (issue 8: the check's cost is per sample, not per decision): with subsample_min_blocks > 0 and more
+  /// textured keyframe blocks than that, one block in s of the block grid is used, s = 4 or 2 (the largest that
+  /// keeps at least subsample_min_blocks of them): block (i, j) (column, row of the grid) when
+  /// (i + (s / 2) j) % s == 0, a lattice spread evenly over the view. Each block's own statistics are unchanged;
+  /// the means and shares below estimate the same quantities from fewer blocks (standard error of a share at most
+  /// 0.5 / sqrt(subsample_min_blocks)). Decided once per keyframe. 0: every block.
+  int subsample_min_blocks = 0;
   /// A keyframe block whose sample standard deviation is below this (grey levels) carries no texture: skipped.
   double min_block_std = 3.0;
   /// A block agrees when its ZNCC is at least this.
@@ -92,7 +99,7 @@ struct WarpAgreementWorkspace {
   std::vector<Block> blocks;
   /// A keyframe block that is complete in the valid view and textured (its share of the sums).
   struct KeyBlock {
-    int bx, by, n;
+    int bx, by, n;  ///< top-left corner, px; samples
     double sk, skk, sku, skv, su, sv, suu, suv, svv;
     double var_k;
   };
@@ -101,7 +108,8 @@ struct WarpAgreementWorkspace {
     cv::Mat support;    ///< mask and its right, lower and diagonal neighbours all valid (bilinear support)
     std::vector<int> support_lo, support_hi;  ///< support rows as [lo, hi] where one interval (else lo = -1)
     double cx = 0.0, cy = 0.0, focal = 0.0, min_var = 0.0;
-    int block = 0, step = 0;
+    int block = 0, step = 0, subsample_min = 0;
+    int stride = 1;  ///< one block in stride of the grid kept (WarpAgreementOptions::subsample_min_blocks)
     std::vector<double> xn, yn;  ///< (u - cx) / f per column, (v - cy) / f per row
     std::vector<KeyBlock> key_blocks;
     bool valid = false;
