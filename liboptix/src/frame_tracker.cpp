@@ -753,13 +753,15 @@ void FrameTracker::Impl::MakeKeyframe(const cv::Mat& rectified, double floor_dis
 }
 
 Eigen::Vector3d FrameTracker::Impl::FloorNormalCam(const Eigen::Vector2d& tilt_rad) const {
-  // Online normal: the calibrated one turned by the estimated tilt of the virtual camera.
+  // Online normal: the calibrated one turned by the estimated tilt of the virtual camera. The rectified view is
+  // the true nadir view through G(tilt) (planar_motion.hpp: x = G n), i.e. G = R_virtual^T R_true_virtual, so the
+  // true virtual z axis (toward the floor, along the normal) is G z in the calibrated virtual frame.
   const Eigen::Matrix3d& R = camera.R_optical_floor();
   const Eigen::Matrix3d G = detail::TiltHomography(tilt_rad);
   // Virtual camera axes in the optical frame: x = floor X, y = -floor Y, z = -floor Z (down).
   Eigen::Matrix3d R_optical_virtual;
   R_optical_virtual << R.col(0), -R.col(1), -R.col(2);
-  return (R_optical_virtual * G.transpose() * Eigen::Vector3d(0, 0, 1)).normalized();
+  return (R_optical_virtual * G * Eigen::Vector3d(0, 0, 1)).normalized();
 }
 
 detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_key_cur,
