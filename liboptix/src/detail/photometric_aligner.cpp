@@ -877,6 +877,14 @@ void PhotometricAligner::BuildTemplate() {
 void PhotometricAligner::PrepareMask(const cv::Mat& valid_mask) {
   PrepareGeometry(valid_mask);
   if (options_.normalization_radius_px > 0) PrepareDenominator(valid_mask, options_.normalization_radius_px, &normalize_);
+  // The level-0 float images (keyframe and frame normalized, the normalization's scratch) written once here, at
+  // their size: their first use (the first keyframe, the first pair) would otherwise take their first-touch page
+  // faults, ~6,000 pages at 1288x964, which cost more than the arithmetic on this host (issue 8). Every pixel is
+  // overwritten before it is read, so results do not change.
+  for (cv::Mat* m : {&key_.smooth0, &cur_.smooth0, &normalize_.as_float, &normalize_.num, &normalize_.local}) {
+    m->create(valid_mask.size(), CV_32F);
+    m->setTo(cv::Scalar(0.0));
+  }
 }
 
 void PhotometricAligner::PrepareFrame(const cv::Mat& cur_rectified, const cv::Mat& valid_mask) {
