@@ -357,10 +357,21 @@ int RunTrack(const TrackAppOptions& options) {
                                  // delivers uses up the budget as well
   double outage_s = 0.0;
 
-  auto apply_live_commands = [&]() {
+  // Submits the live commands that arrived. With after_tracking set (the frame loop), a save and every command
+  // after it go there instead, to be applied once the frame is tracked (as --events saves are): a save stores
+  // the pose and view of that frame, so one typed before the first frame was tracked still succeeds.
+  auto apply_live_commands = [&](std::vector<Command>* after_tracking = nullptr) {
     if (!inbox) return;
     std::lock_guard<std::mutex> lock(inbox->mutex);
-    for (const Command& command : inbox->commands) tracker->Submit(command);
+    bool saw_save = false;
+    for (const Command& command : inbox->commands) {
+      saw_save = saw_save || (after_tracking != nullptr && command.type == CommandType::kSave);
+      if (saw_save) {
+        after_tracking->push_back(command);
+      } else {
+        tracker->Submit(command);
+      }
+    }
     inbox->commands.clear();
     for (const std::string& message : inbox->errors) Warn(message);
     inbox->errors.clear();
@@ -499,13 +510,13 @@ int RunTrack(const TrackAppOptions& options) {
 
     // Commands of this frame (--events) and live ones (stdin) are applied before the frame is tracked, so a
     // target, reset or delete shows in this frame's row; a save stores the pose and view of this very frame, so
-    // it (and every event after it on the same frame) is applied once the frame is tracked, before its row is
+    // it (and every command after it on the same frame) is applied once the frame is tracked, before its row is
     // written. `0 save start` therefore saves frame 0.
-    apply_live_commands();
     due.clear();
     std::vector<Command> after_tracking;
+    apply_live_commands(&after_tracking);
     if (schedule.TakeDue(frame.index, &due) > 0) {
-      bool saw_save = false;
+      bool saw_save = !after_tracking.empty();
       for (const Command& command : due) {
         saw_save = saw_save || command.type == CommandType::kSave;
         if (saw_save) {
