@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
       "Commands (--events FILE: 'FRAME COMMAND [NAME]' lines, applied before frame FRAME is tracked, except that\n"
       "a save stores frame FRAME's own pose and view: it, and the events after it on that frame, are applied once\n"
       "the frame is tracked, before its row is written; --commands -: 'COMMAND [NAME]' lines on stdin, applied\n"
-      "before the next frame): save NAME, target NAME, untarget, delete NAME, reset, quit. '#' starts a comment.\n\n"
+      "with the next frame, saves the same way): save NAME, target NAME, untarget, delete NAME, reset, quit. '#' starts a comment.\n\n"
       "Camera loss: a camera that fails (disconnected) or stays silent for 3 --timeout-ms periods is reopened\n"
       "with backoff (--reconnect-*); meanwhile one warning line, and rows with status lost, the held pose and\n"
       "reason 'camera disconnected: ...' mark the outage; the saved positions stay. Frame numbers go on.\n\n"
