@@ -8,9 +8,18 @@
 
 #include <opencv2/core.hpp>
 
+#include <memory>
 #include <vector>
 
 namespace optix::sim::testing {
+
+/// The terrazzo floor texture with `seed`.
+inline std::unique_ptr<FloorTexture> TerrazzoTexture(int seed) {
+  TextureOptions texture_options;
+  texture_options.kind = TextureKind::kTerrazzo;
+  texture_options.seed = seed;
+  return MakeFloorTexture(texture_options);
+}
 
 /// Frames of a clean terrazzo floor (texture seed 9, no motion blur) and the camera's true poses.
 struct SteppedSequence {
@@ -24,10 +33,7 @@ struct SteppedSequence {
 inline SteppedSequence RenderSteppedTerrazzo(const CameraCalibration& calib, int num_frames,
                                              const SE2& step = SE2(1.0, 4.0, DegToRad(0.3))) {
   SteppedSequence s;
-  TextureOptions texture_options;
-  texture_options.kind = TextureKind::kTerrazzo;
-  texture_options.seed = 9;
-  const auto texture = MakeFloorTexture(texture_options);
+  const auto texture = TerrazzoTexture(9);
   RenderOptions render;
   render.max_time_samples = 1;
   render.supersampling = 1;

@@ -6,6 +6,7 @@
 #include "optix/sim/renderer.hpp"
 
 #include "sim_test_cameras.hpp"
+#include "sim_test_sequences.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -34,10 +35,7 @@ CameraCalibration Wobbled(const CameraCalibration& calibration, double wx_rad, d
 TEST_CASE("A switch frame whose wobble changed beyond the correction limit is refined with its relative tilt",
           "[frame_tracker][relative_tilt]") {
   const CameraCalibration calib = sim::testing::TrackerTestCamera(0.7);
-  sim::TextureOptions texture_options;
-  texture_options.kind = sim::TextureKind::kTerrazzo;
-  texture_options.seed = 5;
-  const auto texture = sim::MakeFloorTexture(texture_options);
+  const auto texture = sim::testing::TerrazzoTexture(5);
   sim::RenderOptions render;
   render.max_time_samples = 1;
   FrameTrackerOptions options;
