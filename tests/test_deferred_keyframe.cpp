@@ -147,3 +147,69 @@ TEST_CASE("Deferred keyframe switch: adopted switch steps as accurate as a frame
   CHECK(worst_deg < 2.0 * sync_worst_deg + 0.001);
   CHECK(error_px < 2.0 * sync_error_px + 0.02);
 }
+
+TEST_CASE("Deferred keyframe switch: a candidate failing a switch frame's checks is dropped, the switch made "
+          "synchronously",
+          "[frame_tracker][deferred_keyframe]") {
+  // max_ok_residual_px below any feature fit's residual (~0.1-0.3 px): every feature frame is degraded ("high
+  // residual"), so every deferred candidate's job fails JobAcceptable's residual check, while the direct frames
+  // (no features) are measured as without it. The documented fallback: the frame that would adopt the candidate
+  // runs the feature path and switches there; no candidate is adopted. The synchronous run (deferred 0, same
+  // options) switches on the candidate frame itself; both runs are the same frame for frame until then.
+  const Sequence s = Render(48);
+  FrameTrackerOptions failing_options;
+  failing_options.max_ok_residual_px = 1e-3;
+  failing_options.deferred_keyframe_frames = 2;
+  FrameTrackerOptions sync_options = failing_options;
+  sync_options.deferred_keyframe_frames = 0;
+  const int L = failing_options.deferred_keyframe_frames;
+  FrameTracker tracker(s.calib, failing_options), sync_tracker(s.calib, sync_options);
+  const double mm_per_px = tracker.mm_per_px();
+  std::vector<TrackResult> deferred, sync;
+  SE2 T_world_est = s.T_world_cam[0], T_world_sync = s.T_world_cam[0];
+  for (int k = 0; k < static_cast<int>(s.frames.size()); ++k) {
+    deferred.push_back(tracker.Track(s.frames[static_cast<std::size_t>(k)], FrameTime(k)));
+    sync.push_back(sync_tracker.Track(s.frames[static_cast<std::size_t>(k)], FrameTime(k)));
+    const TrackResult& r = deferred.back();
+    INFO("frame " << k << ": " << TrackPathName(r.timing.path) << " " << TrackStatusName(r.status) << " " << r.reason);
+    REQUIRE(r.status != TrackStatus::kLost);
+    // No candidate is adopted: every switch after the first keyframe is made on the feature path.
+    if (k > 0 && r.keyframe_changed) CHECK(r.timing.path == TrackPath::kFeatures);
+    if (k > 0) {
+      T_world_est = T_world_est * r.T_prev_cur;
+      T_world_sync = T_world_sync * sync.back().T_prev_cur;
+    }
+  }
+  // The first synchronous switch on a frame the direct path would have measured (its predecessors direct): there
+  // the deferred run made that frame its candidate.
+  int candidate = -1;
+  for (int k = 2; k < static_cast<int>(sync.size()) - L && candidate < 0; ++k) {
+    const std::size_t i = static_cast<std::size_t>(k);
+    if (sync[i].keyframe_changed && sync[i - 1].timing.path == TrackPath::kDirect) candidate = k;
+  }
+  REQUIRE(candidate > 0);
+  INFO("candidate frame " << candidate);
+  for (int k = 0; k < candidate; ++k) {
+    INFO("frame " << k);
+    testing::CheckSameFrameMotion(deferred[static_cast<std::size_t>(k)], sync[static_cast<std::size_t>(k)]);
+  }
+  // The candidate and the frames after it, up to the adoption, are direct frames on the old keyframe.
+  for (int k = candidate; k < candidate + L; ++k) {
+    INFO("frame " << k);
+    CHECK(deferred[static_cast<std::size_t>(k)].timing.path == TrackPath::kDirect);
+    CHECK(deferred[static_cast<std::size_t>(k)].status == TrackStatus::kOk);
+    CHECK_FALSE(deferred[static_cast<std::size_t>(k)].keyframe_changed);
+  }
+  // The frame that would adopt it switches synchronously on the feature path instead.
+  const TrackResult& fallback = deferred[static_cast<std::size_t>(candidate + L)];
+  CHECK(fallback.timing.path == TrackPath::kFeatures);
+  CHECK(fallback.keyframe_changed);
+  CHECK(fallback.num_features > 0);
+  // And the poses stay as right as the synchronous run's (the fallback's switch step measured as a synchronous
+  // switch's, two frames later).
+  const double error_px = (s.T_world_cam.back().inverse() * T_world_est).translation_mm().norm() / mm_per_px;
+  const double sync_error_px = (s.T_world_cam.back().inverse() * T_world_sync).translation_mm().norm() / mm_per_px;
+  WARN("candidate " << candidate << ", final error with every candidate dropped " << error_px << " px, synchronous "
+                    << sync_error_px << " px");
+  CHECK(error_px < 2.0 * sync_error_px + 0.02);
+}
