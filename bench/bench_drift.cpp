@@ -72,7 +72,8 @@
 //   bspline_level1 off).
 // --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
 //   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost, the tracker's floor distance and the true
-//   one at the camera, mm) for error analysis.
+//   one at the camera, mm; the x and y components of the tracker's floor normal in the optical frame and of the true
+//   one, static mount tilt and wobble, x 1000) for error analysis.
 // Clean frames do not depend on the seed: the clean condition runs once (the first seed).
 // Run time: about 0.2 s of CPU per frame (rendering most of it), ~1600 frames per texture x condition at the
 // defaults; the run time is printed at the end.
@@ -414,7 +415,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     std::fprintf(trace, "pattern,texture,condition,seed,mode,frame,x_mm,y_mm,yaw_deg,est_x_mm,est_y_mm,est_yaw_deg,"
-                        "keyframe,status,floor_mm,true_floor_mm\n");
+                        "keyframe,status,floor_mm,true_floor_mm,normal_x_e3,normal_y_e3,true_normal_x_e3,true_normal_y_e3\n");
   }
   const CameraCalibration nominal = bench::ThesisCamera(args.width, args.height, bench::MildBarrelDistortion());
   char lengths[64] = "thesis pattern lengths";
@@ -564,7 +565,9 @@ int main(int argc, char** argv) {
             disturbances.ApplyTo(k, t_s, &frame_render);
             const SE2 start = CameraPose(trajectory.PoseAt(t_s - 0.5 * exposure_s), calibration);
             const SE2 end = CameraPose(trajectory.PoseAt(t_s + 0.5 * exposure_s), calibration);
-            const cv::Mat frame = sim::RenderFrame(*texture, disturbances.CalibrationAt(T_world_base), start, end,
+            const CameraCalibration true_calibration = disturbances.CalibrationAt(T_world_base);
+            const Eigen::Vector3d true_normal_cam = true_calibration.floor_normal_cam;
+            const cv::Mat frame = sim::RenderFrame(*texture, true_calibration, start, end,
                                                    frame_render, 1000 + static_cast<std::uint64_t>(k));
             for (std::size_t m = 0; m < modes.size(); ++m) {
               const auto t0 = std::chrono::steady_clock::now();
@@ -579,13 +582,16 @@ int main(int argc, char** argv) {
               estimates[m].push_back(TrajectorySample{k, t_s, T_world_cam_est[m] * calibration.T_base_cam.inverse()});
               if (trace != nullptr) {
                 const SE2& est = estimates[m].back().T_world_base;
-                std::fprintf(trace, "%s,%s,%s,%llu,%s,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%d,%s,%.5f,%.5f\n", pattern.c_str(),
+                std::fprintf(trace, "%s,%s,%s,%llu,%s,%d,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f,%d,%s,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n",
+                             pattern.c_str(),
                              texture_name.c_str(), condition.c_str(), static_cast<unsigned long long>(seed),
                              labels[m].c_str(), k, T_world_base.translation_mm().x(), T_world_base.translation_mm().y(),
                              T_world_base.yaw_deg(), est.translation_mm().x(), est.translation_mm().y(), est.yaw_deg(),
                              r.keyframe_changed ? 1 : 0,
                              r.status == TrackStatus::kOk ? "ok" : r.status == TrackStatus::kLost ? "lost" : "degraded",
-                             r.floor_distance_mm, calibration.floor_distance_mm - height_mm.back());
+                             r.floor_distance_mm, calibration.floor_distance_mm - height_mm.back(),
+                             1e3 * r.floor_normal_cam.x(), 1e3 * r.floor_normal_cam.y(), 1e3 * true_normal_cam.x(),
+                             1e3 * true_normal_cam.y());
               }
             }
           }
