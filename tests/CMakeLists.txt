@@ -76,6 +76,8 @@ optix_add_test(test_static_region_mask SOURCES test_static_region_mask.cpp LIBS 
 target_include_directories(test_static_region_mask PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_photometric_dense_view SOURCES test_photometric_dense_view.cpp LIBS optix)
 target_include_directories(test_photometric_dense_view PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
+optix_add_test(test_photometric_saturation SOURCES test_photometric_saturation.cpp LIBS optix)
+target_include_directories(test_photometric_saturation PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 # Level-1 alignment free of the sub-pixel phase bias (issue 4: direct-frame scale lag).
 optix_add_test(test_level1_phase_bias SOURCES test_level1_phase_bias.cpp LIBS optix)
 target_include_directories(test_level1_phase_bias PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)

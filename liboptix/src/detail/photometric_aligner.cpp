@@ -43,8 +43,10 @@ void PrepareDenominator(const cv::Mat& valid_mask, int radius_px, NormalizeWorks
 // as a fixed-in-image intensity pattern that biases the alignment toward the drape's edge staying put (a zoom /
 // motion bias of ~3e-4 on a low-contrast floor moving across the edge: tests/test_static_region_mask.cpp). Its
 // pixels are marked unusable (-1), like hot spots. An empty excluded region gives the unmasked result exactly.
-void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px, NormalizeWorkspace* w,
-               cv::Mat* out, const cv::Mat& excluded, int shift) {
+// Saturated pixels (image >= saturation_level) are marked -1 as well: the level-0 alignment and the dense set's
+// selection skip both, so they test the normalized image alone (a sample reads one image instead of two).
+void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, int radius_px, int saturation_level,
+               NormalizeWorkspace* w, cv::Mat* out, const cv::Mat& excluded, int shift) {
   image.convertTo(w->as_float, CV_32F);
   cv::Mat& smooth = w->as_float;  // smoothed in place
   if (sigma > 0.0) {
@@ -53,6 +55,12 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
   }
   if (radius_px <= 0) {
     smooth.copyTo(*out);
+    for (int v = 0; v < out->rows; ++v) {
+      const unsigned char* pi = image.ptr<unsigned char>(v);
+      float* po = out->ptr<float>(v);
+      for (int u = 0; u < out->cols; ++u)
+        if (pi[u] >= saturation_level) po[u] = -1.0f;
+    }
     return;
   }
   const cv::Size box(2 * radius_px + 1, 2 * radius_px + 1);
@@ -81,14 +89,21 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
   }
   for (int pass = 0; pass < 2; ++pass)  // two box passes: a smooth (triangular) window
     cv::boxFilter(w->num, w->num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
+  // The local mean, num / den where the denominator is usable (else 0; written so that it vectorizes: the
+  // division never sees a denominator it would not use).
+  const auto local_mean = [](float n, float d) {
+    const bool usable = d > 0.05f;
+    const float q = n / (usable ? d : 1.0f);
+    return usable ? q : 0.0f;
+  };
   std::vector<float>& levels = w->levels;
   levels.clear();
-  for (int v = 0; v < w->local.rows; ++v) {
-    const float* pn = w->num.ptr<float>(v);
-    const float* pd = den->ptr<float>(v);
-    const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
-    float* pl = w->local.ptr<float>(v);
-    if (exclude) {
+  if (exclude) {
+    for (int v = 0; v < w->local.rows; ++v) {
+      const float* pn = w->num.ptr<float>(v);
+      const float* pd = den->ptr<float>(v);
+      const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
+      float* pl = w->local.ptr<float>(v);
       // Used: valid and not excluded (local holds the weights); excluded pixels are unusable, the hot-spot level
       // is sampled on the used pixels only.
       for (int u = 0; u < w->local.cols; ++u) {
@@ -96,17 +111,17 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
         pl[u] = (used || pm[u] == 0) && pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
         if (used && (u % 8) == 0 && (v % 8) == 0) levels.push_back(pl[u]);
       }
-      continue;
     }
-    // Written so that it vectorizes (the division never sees a denominator it would not use): the same values.
-    for (int u = 0; u < w->local.cols; ++u) {
-      const bool usable = pd[u] > 0.05f;
-      const float q = pn[u] / (usable ? pd[u] : 1.0f);
-      pl[u] = usable ? q : 0.0f;
-    }
-    if (v % 8 == 0)  // every 8th pixel of every 8th row inside the mask, in scan order
+  } else {
+    // Every 8th pixel of every 8th row inside the mask, in scan order; the full image's local mean is formed
+    // with the output below (one pass instead of a stored local-mean image and a second pass, issue 8).
+    for (int v = 0; v < w->local.rows; v += 8) {
+      const float* pn = w->num.ptr<float>(v);
+      const float* pd = den->ptr<float>(v);
+      const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
       for (int u = 0; u < w->local.cols; u += 8)
-        if (pm[u]) levels.push_back(pl[u]);
+        if (pm[u]) levels.push_back(local_mean(pn[u], pd[u]));
+    }
   }
   // Specular hot spots of the light are fixed in the image and far brighter than the floor around them: their
   // pixels (local mean well above the image's typical level) are marked unusable (-1) instead of being aligned.
@@ -116,12 +131,29 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
     bright = 1.35f * levels[levels.size() / 2];
   }
   out->create(smooth.size(), CV_32F);
+  if (!exclude) {
+    for (int v = 0; v < out->rows; ++v) {
+      const float* ps = smooth.ptr<float>(v);
+      const float* pn = w->num.ptr<float>(v);
+      const float* pd = den->ptr<float>(v);
+      const unsigned char* pi = image.ptr<unsigned char>(v);
+      float* po = out->ptr<float>(v);
+      for (int u = 0; u < out->cols; ++u) {
+        const float l = local_mean(pn[u], pd[u]);
+        const bool usable = l > 1.0f && l < bright && pi[u] < saturation_level;
+        const float q = 100.0f * ps[u] / (usable ? l : 1.0f);
+        po[u] = usable ? q : -1.0f;
+      }
+    }
+    return;
+  }
   for (int v = 0; v < out->rows; ++v) {
     const float* ps = smooth.ptr<float>(v);
     const float* pl = w->local.ptr<float>(v);
+    const unsigned char* pi = image.ptr<unsigned char>(v);
     float* po = out->ptr<float>(v);
     for (int u = 0; u < out->cols; ++u) {
-      const bool usable = pl[u] > 1.0f && pl[u] < bright;
+      const bool usable = pl[u] > 1.0f && pl[u] < bright && pi[u] < saturation_level;
       const float q = 100.0f * ps[u] / (usable ? pl[u] : 1.0f);
       po[u] = usable ? q : -1.0f;
     }
@@ -404,6 +436,21 @@ double KthSmallestNonNegative(std::vector<double>* values, std::size_t k) {
   return *kth;
 }
 
+// Upper triangle of M += w j j^T (Eigen's rankUpdate is not inlined for this size): M(r, c) += (w j_c) j_r, the
+// same products in the same order. j is copied into locals first: read through a reference into the template's
+// rows, the compiler had to assume that each store into M could change it and reloaded it after every one (about
+// a third of a level-0 iteration that rebuilds the matrix; issue 8).
+inline void AddUpperRankOne(const Eigen::Matrix<double, 8, 1>& j_in, double w, Eigen::Matrix<double, 8, 8>* M) {
+  double j[8];
+  for (int r = 0; r < 8; ++r) j[r] = j_in(r);
+  double* m = M->data();  // column-major
+  for (int c = 0; c < 8; ++c) {
+    const double wc = w * j[c];
+    double* column = m + 8 * c;
+    for (int r = 0; r <= c; ++r) column[r] += wc * j[r];
+  }
+}
+
 }  // namespace
 
 void PhotometricAligner::PrepareGeometry(const cv::Mat& valid_mask) {
@@ -505,7 +552,7 @@ void PhotometricAligner::BuildFromLevel1(Image* image, std::vector<std::uint16_t
 void PhotometricAligner::EnsureSmooth0(Image* image) {
   if (image->has_smooth0) return;
   Normalize(image->level[0], geometry_.mask[0], options_.blur_sigma_px, options_.normalization_radius_px,
-            &normalize_, &image->smooth0, excluded_, excluded_shift_);
+            options_.saturation_level, &normalize_, &image->smooth0, excluded_, excluded_shift_);
   image->has_smooth0 = true;
 }
 
@@ -564,12 +611,10 @@ void PhotometricAligner::PrepareDenseTemplate() {
     t.value.clear();
     t.jacobian.clear();
   }
-  // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot
-  // (-1) in the normalized one: those bad pixels, dilated by 3x3 (the selection loop stays one pixel inside the
-  // image, so the border never matters).
-  cv::compare(key_rectified, cv::Scalar(options_.saturation_level), bad0_, cv::CMP_GE);
-  cv::compare(key_.smooth0, cv::Scalar(0.0), hot_, cv::CMP_LT);
-  cv::bitwise_or(bad0_, hot_, bad0_);
+  // A pixel is unusable when any pixel of its 3x3 neighbourhood is saturated in the 8-bit image or a hot spot:
+  // both are -1 in the normalized image (Normalize). Those bad pixels, dilated by 3x3 (the selection loop stays
+  // one pixel inside the image, so the border never matters).
+  cv::compare(key_.smooth0, cv::Scalar(0.0), bad0_, cv::CMP_LT);
   cv::dilate(bad0_, bad0_, cv::Mat());
   // The excluded region as it is now (its owner may change it before the dense set is built).
   if (!excluded_.empty()) {
@@ -1014,10 +1059,11 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       if (!inside) continue;
       const unsigned char* r0 = raw.ptr<unsigned char>(iv);
       const unsigned char* r1 = raw.ptr<unsigned char>(iv + 1);
-      if (r0[iu] >= sat || r0[iu + 1] >= sat || r1[iu] >= sat || r1[iu + 1] >= sat) continue;
+      // (Level 0: saturated pixels are -1 in the normalized image, tested below.)
+      if (!float_source && (r0[iu] >= sat || r0[iu + 1] >= sat || r1[iu] >= sat || r1[iu + 1] >= sat)) continue;
       const double fu = u - iu, fv = v - iv;
       if (float_source) {
-        // Level 0: the normalized image itself (-1 marks hot spots).
+        // Level 0: the normalized image itself (-1 marks hot spots and saturated pixels).
         const float* s0 = smooth0.ptr<float>(iv);
         const float* s1 = smooth0.ptr<float>(iv + 1);
         if (s0[iu] < 0.0f || s0[iu + 1] < 0.0f || s1[iu] < 0.0f || s1[iu + 1] < 0.0f) continue;
@@ -1114,15 +1160,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       sum2 += e * e;
       sum_we2 += (w * e) * (w * e);
       const Eigen::Matrix<double, 8, 1>& j = t.jacobian[i];
-      if (rebuild) {
-        // Upper triangle of A += w j j^T, written out (Eigen's rankUpdate is not inlined for this size; the same
-        // products in the same order).
-        Eigen::Matrix<double, 8, 8>& M = newton && ae > k ? A_out : A;
-        for (int c = 0; c < 8; ++c) {
-          const double wc = w * j(c);
-          for (int r = 0; r <= c; ++r) M(r, c) += wc * j(r);
-        }
-      }
+      if (rebuild) AddUpperRankOne(j, w, newton && ae > k ? &A_out : &A);
       b += (w * e) * j;
     }
     if (rebuild) A.triangularView<Eigen::StrictlyLower>() = A.transpose();

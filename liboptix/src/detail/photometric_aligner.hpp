@@ -205,7 +205,7 @@ class PhotometricAligner {
   };
   struct Image {  // one image (template or frame) in pyramid form
     std::array<cv::Mat, kLevels> level;  // [0]: 8-bit source view; [1..]: 8-bit pyrDown
-    cv::Mat smooth0;                     // level 0 normalized, float, -1 = hot spot (built on demand)
+    cv::Mat smooth0;                     // level 0 normalized, float, -1 = hot spot or saturated (on demand)
     bool has_smooth0 = false;
     cv::Mat masked, norm_tmp, local;     // kNormLevel: float local mean, 0 = unusable
   };
@@ -235,7 +235,7 @@ class PhotometricAligner {
   Image key_, cur_;
   std::array<TemplateLevel, kLevels> levels_;
   // SetTemplate workspace.
-  cv::Mat saturated_, hot_, g2_rows_;  // g2_rows_: squared gradients of one block row (BuildTemplateLevel)
+  cv::Mat saturated_, g2_rows_;  // g2_rows_: squared gradients of one block row (BuildTemplateLevel)
   cv::Mat bad0_, g2_rows0_;  // level 0 (BuildDenseTemplate): kept apart so no keyframe reallocates them
   // bad0_: the keyframe's level-0 pixels that are never selected (saturated or hot spot, 3x3; the excluded region
   // as it was at SetTemplate*), kept with key_.smooth0 until the next template. dense_: which dense set is built.
