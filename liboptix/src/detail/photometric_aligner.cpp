@@ -436,19 +436,31 @@ double KthSmallestNonNegative(std::vector<double>* values, std::size_t k) {
   return *kth;
 }
 
+// Column c of AddUpperRankOne: a compile-time row count, so the loop is unrolled.
+template <int c>
+inline void AddUpperColumn(const double* j, double w, double* m) {
+  const double wc = w * j[c];
+  double* column = m + 8 * c;  // column-major
+  for (int r = 0; r <= c; ++r) column[r] += wc * j[r];
+}
+
 // Upper triangle of M += w j j^T (Eigen's rankUpdate is not inlined for this size): M(r, c) += (w j_c) j_r, the
 // same products in the same order. j is copied into locals first: read through a reference into the template's
-// rows, the compiler had to assume that each store into M could change it and reloaded it after every one (about
-// a third of a level-0 iteration that rebuilds the matrix; issue 8).
+// rows, the compiler had to assume that each store into M could change it and reloaded it after every one; and the
+// columns are unrolled (issue 8: the rank-one updates were about a third of a level-0 iteration that rebuilds the
+// matrix).
 inline void AddUpperRankOne(const Eigen::Matrix<double, 8, 1>& j_in, double w, Eigen::Matrix<double, 8, 8>* M) {
   double j[8];
   for (int r = 0; r < 8; ++r) j[r] = j_in(r);
-  double* m = M->data();  // column-major
-  for (int c = 0; c < 8; ++c) {
-    const double wc = w * j[c];
-    double* column = m + 8 * c;
-    for (int r = 0; r <= c; ++r) column[r] += wc * j[r];
-  }
+  double* m = M->data();
+  AddUpperColumn<0>(j, w, m);
+  AddUpperColumn<1>(j, w, m);
+  AddUpperColumn<2>(j, w, m);
+  AddUpperColumn<3>(j, w, m);
+  AddUpperColumn<4>(j, w, m);
+  AddUpperColumn<5>(j, w, m);
+  AddUpperColumn<6>(j, w, m);
+  AddUpperColumn<7>(j, w, m);
 }
 
 }  // namespace
