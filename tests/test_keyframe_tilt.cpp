@@ -371,3 +371,46 @@ TEST_CASE("The per-frame relative tilt is used only where the data make it signi
   CHECK_FALSE(options.IsValid(&error));
   CHECK(error.find("relative_tilt_min_chi2") != std::string::npos);
 }
+
+TEST_CASE("The per-frame relative tilt is not pulled by the keyframe tilt's error on a long step",
+          "[keyframe_tilt]") {
+  using optix::detail::FitRelativeTilt;
+  using optix::detail::FitRelativeTiltWithKeyPrior;
+  using optix::detail::RelativeTiltEstimate;
+  // The first keyframe's tilt is known only to the wobble's spread (the chain starts at the calibrated mount,
+  // sigma 0.15 deg): here it is off by e = (0.12, -0.09) deg. The frame is half a view on, with a wobble change of
+  // (0.08, 0.06) deg since the keyframe. Held at the wrong keyframe tilt the fit pulls the relative tilt by a share
+  // of e (the homography's affine part measures the frame's absolute tilt, its perspective row the relative one);
+  // with the keyframe's tilt marginalised under its prior the relative tilt is the true one.
+  const Eigen::Vector2d tilt_key_true = Eigen::Vector2d(0.12, -0.09) * kDeg;
+  const Eigen::Vector2d tilt_key_estimate = Eigen::Vector2d::Zero();
+  const Eigen::Vector2d relative_true = Eigen::Vector2d(0.08, 0.06) * kDeg;
+  const Eigen::Matrix<double, 8, 8> no_alignment_noise = Eigen::Matrix<double, 8, 8>::Zero();
+  const Eigen::Matrix2d key_cov = std::pow(0.15 * kDeg, 2) * Eigen::Matrix2d::Identity();
+  for (const Eigen::Vector2d& t : {Eigen::Vector2d(0.3, -0.2), Eigen::Vector2d(-0.1, 0.35), Eigen::Vector2d(0.05, 0.02)}) {
+    PlanarMotion truth = Motion(4.0, 1.002, t.x(), t.y(), 0.0, 0.0);
+    truth.tilt_cur_rad = tilt_key_true + relative_true;
+    const Eigen::Matrix3d H = ModelHomography(truth, tilt_key_true);
+    PlanarMotion init = truth;
+    init.tilt_cur_rad = tilt_key_estimate;
+    const RelativeTiltEstimate held =
+        FitRelativeTilt(H, tilt_key_estimate, init, kHalfExtent, kFocalPx, 0.05, no_alignment_noise, 2.0, true);
+    const RelativeTiltEstimate marginal = FitRelativeTiltWithKeyPrior(
+        H, tilt_key_estimate, key_cov, init, kHalfExtent, kFocalPx, 0.05, no_alignment_noise, 2.0, true);
+    const double held_error_deg = (held.relative_rad - relative_true).norm() / kDeg;
+    const double marginal_error_deg = (marginal.relative_rad - relative_true).norm() / kDeg;
+    INFO("step (" << t.x() << ", " << t.y() << "): relative tilt error held " << held_error_deg << " deg, marginalised "
+                  << marginal_error_deg << " deg");
+    if (t.norm() > 0.3) CHECK(held_error_deg > 0.03);  // the pull that biased long keyframe steps
+    CHECK(marginal_error_deg < 0.003);
+    CHECK((marginal.motion.tilt_cur_rad - tilt_key_estimate - marginal.relative_rad).norm() < 1e-12);
+    // Significant (a wobble change of 0.1 deg) with the keyframe's tilt uncertain too, not beyond what is measured.
+    CHECK(marginal.chi2 > 13.8);
+    CHECK(marginal.chi2 <= held.chi2 * 1.0001);
+    // Held (zero covariance): the fit without the prior, the same relative tilt and information.
+    const RelativeTiltEstimate zero_cov = FitRelativeTiltWithKeyPrior(
+        H, tilt_key_estimate, Eigen::Matrix2d::Zero(), init, kHalfExtent, kFocalPx, 0.05, no_alignment_noise, 2.0, true);
+    CHECK((zero_cov.relative_rad - held.relative_rad).norm() < 1e-6 * kDeg);
+    CHECK((zero_cov.information - held.information).norm() < 1e-6 * held.information.norm());
+  }
+}

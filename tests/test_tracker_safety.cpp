@@ -294,7 +294,8 @@ namespace {
 struct TwoMotionStats {
   int ok = 0, wrong = 0, measurable = 0, measurable_ok = 0, second_motion = 0;
 };
-TwoMotionStats RunTwoMotions(bool photometric, double sheet_fraction, double sheet_speed_mm) {
+TwoMotionStats RunTwoMotions(const FrameTrackerOptions& options, double sheet_fraction, double sheet_speed_mm) {
+  const bool photometric = options.photometric_refinement;
   const CameraCalibration calib = SafetyCamera(320);
   sim::TextureOptions texture_options;
   texture_options.kind = sim::TextureKind::kTerrazzo;
@@ -307,8 +308,6 @@ TwoMotionStats RunTwoMotions(bool photometric, double sheet_fraction, double she
   sim::RenderOptions render;
   render.supersampling = 1;
   render.max_time_samples = 1;
-  FrameTrackerOptions options;
-  options.photometric_refinement = photometric;
   FrameTracker tracker(calib, options);
   const Tolerance tol = TrackerTolerance(tracker);
   // Camera: 1.5 mm, 0.8 mm and 0.1 deg per frame. From frame 10 on the sheet covers the image's right
@@ -342,7 +341,8 @@ TwoMotionStats RunTwoMotions(bool photometric, double sheet_fraction, double she
     // Two motions are measurable when the keyframe holds the sheet and it has moved since by more than twice the
     // RANSAC threshold.
     const bool measurable = sheet_in_view && sheet_in_key && sheet_since_key_mm > threshold_mm;
-    INFO("sheet " << sheet_speed_mm << " mm/frame, photometric " << photometric << ", frame " << k << ": "
+    INFO("sheet " << sheet_speed_mm << " mm/frame, photometric " << photometric << ", relative tilt "
+                  << options.estimate_relative_tilt << ", frame " << k << ": "
                   << TrackStatusName(r.status) << " via " << TrackPathName(r.timing.path) << " (" << r.reason
                   << "), step (" << r.T_prev_cur.x_mm() << ", " << r.T_prev_cur.y_mm() << ") mm, truth ("
                   << truth.x_mm() << ", " << truth.y_mm() << ") mm, sheet moved " << sheet_since_key_mm
@@ -363,7 +363,8 @@ TwoMotionStats RunTwoMotions(bool photometric, double sheet_fraction, double she
     stats.measurable_ok += measurable ? 1 : 0;
     CHECK_FALSE(measurable);
   }
-  WARN("two motions, photometric " << photometric << ", sheet over " << 100 * sheet_fraction << " % at "
+  WARN("two motions, photometric " << photometric << ", relative tilt " << options.estimate_relative_tilt
+                                   << ", sheet over " << 100 * sheet_fraction << " % at "
                                    << sheet_speed_mm << " mm/frame: ok " << stats.ok << ", wrong ok steps "
                                    << stats.wrong << ", frames with measurable two motions " << stats.measurable
                                    << " (ok " << stats.measurable_ok << "), reason 'second motion' "
@@ -376,12 +377,20 @@ TwoMotionStats RunTwoMotions(bool photometric, double sheet_fraction, double she
 TEST_CASE("A textured object moving across the view with its own motion is not a confident pose",
           "[tracker_safety]") {
   int second_motion = 0;
+  FrameTrackerOptions full_options;
   for (const double speed_mm : {0.4, 1.2}) {
-    const TwoMotionStats full = RunTwoMotions(true, 0.5, speed_mm);
+    const TwoMotionStats full = RunTwoMotions(full_options, 0.5, speed_mm);
     CHECK(full.measurable > 5);
     second_motion += full.second_motion;
   }
-  const TwoMotionStats features = RunTwoMotions(false, 0.4, 1.2);
+  // With the per-frame relative tilt on too: the sheet pulls the homography's perspective row, and before the
+  // relative tilt's wobble prior was bounded by the nominal walk (KeyframeTiltChain::BoundedChangeSigma) the rate
+  // measured at the switches grew to 4x nominal and the gate passed the pull (a direct frame ok 1.6 mm off).
+  full_options.estimate_relative_tilt = !full_options.estimate_relative_tilt;
+  for (const double speed_mm : {0.4, 1.2}) CHECK(RunTwoMotions(full_options, 0.5, speed_mm).measurable > 5);
+  FrameTrackerOptions feature_options;
+  feature_options.photometric_refinement = false;
+  const TwoMotionStats features = RunTwoMotions(feature_options, 0.4, 1.2);
   CHECK(features.measurable > 5);
   second_motion += features.second_motion;
   // The feature path names the second motion (other checks, inlier coverage and warp agreement, usually see the

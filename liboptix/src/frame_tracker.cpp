@@ -770,7 +770,10 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
                                                      int finest_level, detail::PlanarMotion* held_motion) const {
   // The frame's motion from the keyframe-frame homography: with the keyframe's tilt (estimate_tilt off), unless
   // the relative tilt is significant (estimate_relative_tilt, detail::GatedRelativeTilt); then with it, shrunk by
-  // the wobble change the tilt chain expects over the travel from the keyframe.
+  // the wobble change the tilt chain expects over the travel from the keyframe (at most the nominal walk's:
+  // KeyframeTiltChain::BoundedChangeSigma). The relative tilt is fitted with the keyframe's tilt free under the
+  // chain's posterior (detail::FitRelativeTiltWithKeyPrior): held at the chain's mean, the keyframe tilt's error
+  // pulled it on long steps (the first keyframe's, known only to the wobble's spread, most).
   const detail::PlanarMotion held = detail::FitPlanarMotion(H_key_cur, key_tilt_rad, init, half_extent, focal_px,
                                                             options.estimate_floor_distance, options.estimate_tilt);
   if (held_motion != nullptr) *held_motion = held;
@@ -779,8 +782,8 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
   free_init.tilt_cur_rad = prev_tilt_rad;
   // Its noise: the aligner's own covariance of this homography (texture contrast, sensor noise, overlap, level)
   // over a floor of homography_noise_px per grid point (twice that for a homography measured on level 1).
-  const detail::RelativeTiltEstimate estimate = detail::FitRelativeTilt(
-      H_key_cur, key_tilt_rad, free_init, half_extent, focal_px,
+  const detail::RelativeTiltEstimate estimate = detail::FitRelativeTiltWithKeyPrior(
+      H_key_cur, key_tilt_rad, tilt_chain.cov(), free_init, half_extent, focal_px,
       options.homography_noise_px * static_cast<double>(1 << finest_level), homography_covariance,
       kRelativeTiltNoiseScale, options.estimate_floor_distance);
   const double travel_mm = key_floor_distance_mm * held.t.norm();
@@ -788,8 +791,8 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
                              .translation_mm()
                              .norm();
   const Eigen::Vector2d relative = detail::GatedRelativeTilt(
-      estimate, tilt_chain.ChangeSigma(travel_mm), options.relative_tilt_min_chi2, kMaxRelativeTiltPriorChi2,
-      prev_tilt_rad - key_tilt_rad, tilt_chain.ChangeSigma(step_mm));
+      estimate, tilt_chain.BoundedChangeSigma(travel_mm), options.relative_tilt_min_chi2, kMaxRelativeTiltPriorChi2,
+      prev_tilt_rad - key_tilt_rad, tilt_chain.BoundedChangeSigma(step_mm));
   if (relative.isZero(0.0)) return held;
   detail::PlanarMotion gated_init = estimate.motion;
   gated_init.tilt_cur_rad = key_tilt_rad + relative;

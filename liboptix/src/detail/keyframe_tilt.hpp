@@ -113,6 +113,19 @@ class KeyframeTiltChain {
     const double a = Decay(travel_mm);
     return wobble_sigma_rad_ * std::sqrt(std::max(1.0 - a * a, 0.0));
   }
+  /// ChangeSigma with the walk's rate at most the nominal one: the per-frame relative tilt's prior and plausibility
+  /// gate (frame_tracker.cpp FrameMotion). The rate measured at the switches can only narrow it (a floor that
+  /// wobbles less), never widen it: whatever else pulls the switches' perspective rows (an object sliding through
+  /// the view with its own motion, resampling error on a coarse, aliased image) also inflates the measured rate
+  /// (tests/test_tracker_safety's two-motion case: 2.8e-4 -> 1.2e-3 rad / sqrt(mm) within two switches on a floor
+  /// that does not tilt), and a rate inflated that way let the wobble prior pass the sheet's pull as a relative
+  /// tilt, jumping frame to frame.
+  double BoundedChangeSigma(double travel_mm) const {
+    const double length_mm =
+        2.0 * wobble_sigma_rad_ * wobble_sigma_rad_ / std::clamp(walk_var_, 1e-12 * nominal_walk_var_, nominal_walk_var_);
+    const double a = std::exp(-std::max(travel_mm, 0.0) / length_mm);
+    return wobble_sigma_rad_ * std::sqrt(std::max(1.0 - a * a, 0.0));
+  }
   /// The joint fit's prior for a keyframe switch after travel_mm from the current keyframe; data_only: the
   /// relative tilt left free (the innovation's fit, AddInnovation).
   JointTiltPrior PriorFor(double travel_mm, bool data_only = false) const {

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 namespace optix::detail {
 
@@ -215,6 +216,93 @@ RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eig
   const double det = tilt_cov.determinant();
   SetRelativeTilt(p, tilt_key_rad, det > 0.0 && std::isfinite(det) ? Eigen::Matrix2d(tilt_cov.inverse())
                                                                     : Eigen::Matrix2d::Zero(), &out);
+  return out;
+}
+
+RelativeTiltEstimate FitRelativeTiltWithKeyPrior(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                                 const Eigen::Matrix2d& tilt_key_cov, const PlanarMotion& init,
+                                                 const Eigen::Vector2d& half_extent, double focal_px,
+                                                 double homography_noise_px,
+                                                 const Eigen::Matrix<double, 8, 8>& homography_covariance,
+                                                 double noise_scale, bool estimate_scale) {
+  // theta, log sigma, tx, ty, relative tilt r = w_cur - w_key (2), keyframe tilt correction c = w_key -
+  // tilt_key_rad (2). Grid residuals in units of the floor noise, then the prior on c, whitened.
+  constexpr int m = kGridPoints;
+  using Q = Eigen::Matrix<double, 8, 1>;
+  using Residuals = Eigen::Matrix<double, 2 * m + 2, 1>;
+  HomographyGrid samples, targets;
+  SampleHomographyGrid(H_key_cur, half_extent, &samples, &targets);
+  const double grid_sigma = homography_noise_px / focal_px;
+  const Eigen::Matrix2d key_cov = 0.5 * (tilt_key_cov + tilt_key_cov.transpose());
+  const bool key_free = key_cov.determinant() > 0.0 && key_cov.allFinite();
+  const Eigen::Matrix2d key_whiten =
+      key_free ? Eigen::Matrix2d(key_cov.llt().matrixL().solve(Eigen::Matrix2d::Identity()))
+               : Eigen::Matrix2d::Zero();
+  auto residuals = [&](const Q& q) {
+    PlanarMotion motion;
+    motion.theta_rad = q(0);
+    motion.sigma = std::exp(q(1));
+    motion.t = Eigen::Vector2d(q(2), q(3));
+    const Eigen::Vector2d w_key = tilt_key_rad + q.segment<2>(6);
+    const Eigen::Matrix3d H = TiltHomography(w_key) * SimilarityHomography(motion) *
+                              TiltHomography(w_key + q.segment<2>(4)).transpose();
+    Residuals r;
+    for (int k = 0; k < m; ++k) r.segment<2>(2 * k) = (ApplyHomography(H, samples[k]) - targets[k]) / grid_sigma;
+    r.tail<2>() = key_whiten * q.segment<2>(6);
+    return r;
+  };
+  Q q;
+  const Eigen::Vector2d relative_init = init.tilt_cur_rad - tilt_key_rad;
+  q << init.theta_rad, std::log(init.sigma), init.t.x(), init.t.y(), relative_init.x(), relative_init.y(), 0.0, 0.0;
+  const bool free[8] = {true, estimate_scale, true, true, true, true, key_free, key_free};
+  GaussNewtonFixedSize(residuals, free, 1e-7, 12, 1e-12, &q);
+  // Jacobian at the solution (held parameters: zero columns), for the covariance below.
+  Eigen::Matrix<double, 2 * m + 2, 8> J;
+  for (int c = 0; c < 8; ++c) {
+    if (!free[c]) {
+      J.col(c).setZero();
+      continue;
+    }
+    Q qp = q, qm = q;
+    qp(c) += 1e-7;
+    qm(c) -= 1e-7;
+    J.col(c) = (residuals(qp) - residuals(qm)) / 2e-7;
+  }
+  Eigen::Matrix<double, 8, 8> A = J.transpose() * J;
+  for (int c = 0; c < 8; ++c) {
+    if (free[c]) continue;
+    A.row(c).setZero();
+    A.col(c).setZero();
+    A(c, c) = 1.0;
+  }
+  // The grid targets' error as in FitRelativeTilt: floor noise (whitened: identity) plus the aligner's covariance
+  // carried through dy = E(y) e; the prior rows carry the prior's own spread (identity, whitened). So the
+  // parameters' covariance is A^-1 (A + J_g^T E C E^T J_g noise_scale^2 / grid_sigma^2) A^-1.
+  Eigen::Matrix<double, 2 * m, 8> E;
+  for (int k = 0; k < m; ++k) {
+    const double x = targets[k].x(), y = targets[k].y();
+    E.row(2 * k) << x, y, 1.0, 0.0, 0.0, 0.0, -x * x, -x * y;
+    E.row(2 * k + 1) << 0.0, 0.0, 0.0, x, y, 1.0, -x * y, -y * y;
+  }
+  const Eigen::Matrix<double, 8, 8> JtE = J.topRows<2 * m>().transpose() * E;
+  const double s = noise_scale / grid_sigma;
+  const Eigen::Matrix<double, 8, 8> A_inv = A.inverse();
+  const Eigen::Matrix<double, 8, 8> covariance =
+      A_inv + s * s * A_inv * JtE * homography_covariance * JtE.transpose() * A_inv;
+  const Eigen::Matrix2d tilt_cov = covariance.block<2, 2>(4, 4);
+  RelativeTiltEstimate out;
+  out.motion.theta_rad = q(0);
+  out.motion.sigma = std::exp(q(1));
+  out.motion.t = Eigen::Vector2d(q(2), q(3));
+  out.motion.tilt_cur_rad = tilt_key_rad + q.segment<2>(4);
+  const Residuals r = residuals(q);
+  out.motion.rms_px = homography_noise_px * std::sqrt(r.head<2 * m>().squaredNorm() / m);
+  Params p;
+  p << q.head<6>();
+  const double det = tilt_cov.determinant();
+  SetRelativeTilt(p.allFinite() && q.allFinite() ? p : Params::Constant(std::numeric_limits<double>::quiet_NaN()),
+                  tilt_key_rad,
+                  det > 0.0 && std::isfinite(det) ? Eigen::Matrix2d(tilt_cov.inverse()) : Eigen::Matrix2d::Zero(), &out);
   return out;
 }
 

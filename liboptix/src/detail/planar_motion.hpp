@@ -125,6 +125,23 @@ RelativeTiltEstimate FitRelativeTilt(const Eigen::Matrix3d& H_key_cur, const Eig
                                      const Eigen::Matrix<double, 8, 8>& homography_covariance, double noise_scale,
                                      bool estimate_scale);
 
+/// The same fit with the keyframe's tilt not held but known to its estimate's spread: w_key ~ N(tilt_key_rad,
+/// tilt_key_cov) (the keyframe tilt chain's posterior, KeyframeTiltChain::cov), marginalised. Held at a wrong
+/// w_key (error e), the fit above splits the difference between the two things the homography says about the tilt:
+/// its perspective row measures w_cur - w_key, its anisotropic affine part (t w_cur^T, ~|t| |w| across the view)
+/// w_cur itself; so on long keyframe steps it pulls the relative tilt by a share of e (about half of it at
+/// |t| ~ 0.4 view widths), and d times that pull enters the frame's translation (keyframe_tilt.hpp). With w_key
+/// free under its prior the affine part corrects the pair's common absolute tilt instead and the perspective row
+/// alone sets the relative tilt. The estimate, information and chi2 are those of w_cur - w_key with w_key
+/// marginalised; motion.tilt_cur_rad = tilt_key_rad + relative_rad (the motion at the held keyframe tilt).
+/// tilt_key_cov symmetric positive semi-definite, rad^2 (zero: held, the fit above).
+RelativeTiltEstimate FitRelativeTiltWithKeyPrior(const Eigen::Matrix3d& H_key_cur, const Eigen::Vector2d& tilt_key_rad,
+                                                 const Eigen::Matrix2d& tilt_key_cov, const PlanarMotion& init,
+                                                 const Eigen::Vector2d& half_extent, double focal_px,
+                                                 double homography_noise_px,
+                                                 const Eigen::Matrix<double, 8, 8>& homography_covariance,
+                                                 double noise_scale, bool estimate_scale);
+
 /// The relative tilt a frame's motion is measured with (frame_tracker.cpp, every frame): zero unless the data make
 /// it significant (estimate.chi2 >= min_chi2), then the posterior mean under the prior N(0, prior_sigma_rad^2 I)
 /// (the wobble change expected since the keyframe, KeyframeTiltChain::ChangeSigma; +infinity: the data alone,
