@@ -69,7 +69,7 @@
 //   off; reltilt-on: estimate_relative_tilt on (per-frame relative tilt, significance-gated); kftilt-off:
 //   estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
 //   off; raw-chain: floor_chain_filter off; sync-switch: deferred_keyframe_frames = 0; bilinear-l1:
-//   bspline_level1 off).
+//   bspline_level1 off; full-res-features: feature_max_mm_per_px = 0, features on the rectified image).
 // --trace FILE: one CSV line per frame and tracker (pattern, texture, condition, seed, mode, frame, truth x y yaw_deg,
 //   estimate x y yaw_deg, keyframe switch 0/1, status ok/degraded/lost, the tracker's floor distance and the true
 //   one at the camera, mm; the x and y components of the tracker's floor normal in the optical frame and of the true
@@ -145,7 +145,7 @@ std::vector<std::string> Split(const std::string& text) {
 
 constexpr const char* kVariantWords =
     "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain, sync-switch, "
-    "bilinear-l1";
+    "bilinear-l1, full-res-features";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
 // False on an unknown word.
@@ -176,6 +176,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->deferred_keyframe_frames = 0;  // every keyframe switch synchronous (no deferred candidate)
     } else if (word == "bilinear-l1") {
       options->bspline_level1 = false;  // pyramid level 1 sampled bilinearly (its sub-pixel phase bias)
+    } else if (word == "full-res-features") {
+      options->feature_max_mm_per_px = 0.0;  // features on the rectified image whatever its floor sampling
     } else {
       return false;
     }

@@ -54,6 +54,7 @@ optix_add_test(test_hot_path_alloc SOURCES test_hot_path_alloc.cpp LIBS optix op
 # PrepareHalf (second thread) + TrackHalf equal Track bit for bit (issue 8 pipeline).
 optix_add_test(test_prepared_frame SOURCES test_prepared_frame.cpp LIBS optix optix_sim)
 optix_add_test(test_deferred_keyframe SOURCES test_deferred_keyframe.cpp LIBS optix optix_sim)
+optix_add_test(test_feature_level SOURCES test_feature_level.cpp LIBS optix optix_sim)
 optix_add_test(test_floor_scale_estimator SOURCES test_floor_scale_estimator.cpp LIBS optix)
 target_include_directories(test_floor_scale_estimator PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_keyframe_tilt SOURCES test_keyframe_tilt.cpp LIBS optix)

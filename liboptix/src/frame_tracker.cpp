@@ -68,6 +68,8 @@ bool FrameTrackerOptions::IsValid(std::string* error) const {
   if (thesis_max_features < 10) return fail("thesis_max_features must be >= 10");
   if (!(ratio > 0.0 && ratio <= 1.0)) return fail("ratio must be in (0, 1]");
   if (max_hamming < 1 || max_hamming > 256) return fail("max_hamming must be in 1..256");
+  if (!(std::isfinite(feature_max_mm_per_px) && feature_max_mm_per_px >= 0.0))
+    return fail("feature_max_mm_per_px must be >= 0 (0 = the rectified image)");
   if (!finite_positive(guided_search_radius_mm)) return fail("guided_search_radius_mm must be > 0");
   if (!finite_positive(ransac_threshold_px)) return fail("ransac_threshold_px must be > 0");
   if (ransac_max_iterations < 1) return fail("ransac_max_iterations must be >= 1");
@@ -219,6 +221,10 @@ struct FrameTracker::Impl {
   std::optional<TimestampNs> prev_t_ns;  // previous non-lost frame
   int lost_frames = 0;
   FrameFeatures cur_features;
+  // Features on the aligner's pyramid level 1 (options.feature_max_mm_per_px; set at construction) and the valid
+  // mask there (the rectifier's at the even pixels, which level 1's pixels are centred on).
+  bool features_on_level1 = false;
+  cv::Mat feature_mask_level1;
 
   // Per-frame path: buffers reused frame to frame (no allocation in the steady state, tests/test_hot_path_alloc).
   cv::Mat track_buffer;                         // Track(): the rectified frame
@@ -364,6 +370,21 @@ struct FrameTracker::Impl {
     full_rectify_ms = watch.ms();
   }
 
+  // A frame's features into *features: on the rectified image, or (features_on_level1) on level1, the frame's
+  // pyramid level 1, with keypoints (position, size) in rectified px.
+  void DetectFeatures(const cv::Mat& rectified, const cv::Mat& level1, FrameFeatures* features) const {
+    if (!features_on_level1) {
+      extractor.ExtractFloor(*rectifier, rectified, features);
+      return;
+    }
+    extractor.Extract(level1, feature_mask_level1, features);
+    for (cv::KeyPoint& kp : features->keypoints_px) {
+      kp.pt *= 2.0f;
+      kp.size *= 2.0f;
+    }
+    AssignFloorPoints(*rectifier, features);
+  }
+
   TrackResult TrackOptix(const cv::Mat& rectified, TimestampNs t_ns);
   TrackResult TrackThesis(const cv::Mat& rectified, TimestampNs t_ns);
   void MakeKeyframe(const cv::Mat& rectified, double floor_distance_mm, const Eigen::Vector2d& tilt_rad);
@@ -440,7 +461,22 @@ FrameTracker::FrameTracker(const CameraCalibration& calibration, const FrameTrac
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
     // What the first frame would compute first for these masks (the feature extractor's patch erosion, the
     // aligner's level masks and normalization denominator; about 60 ms of CPU at 1288x964), computed here instead.
-    s.extractor.PrepareMask(s.rectifier->valid_mask().size(), s.rectifier->valid_mask());
+    const FeatureExtractorOptions& fo = options.features;
+    const int level1_cols = (s.rectifier->width() + 1) / 2, level1_rows = (s.rectifier->height() + 1) / 2;
+    s.features_on_level1 = options.photometric_refinement && options.feature_max_mm_per_px > 0.0 &&
+                           2.0 * s.rectifier->mm_per_px() <= options.feature_max_mm_per_px &&
+                           level1_cols / fo.grid_cols >= 2 * fo.patch_size_px &&
+                           level1_rows / fo.grid_rows >= 2 * fo.patch_size_px;
+    if (s.features_on_level1) {
+      const cv::Mat& valid = s.rectifier->valid_mask();
+      s.feature_mask_level1.create((valid.rows + 1) / 2, (valid.cols + 1) / 2, CV_8UC1);
+      for (int v = 0; v < s.feature_mask_level1.rows; ++v)
+        for (int u = 0; u < s.feature_mask_level1.cols; ++u)
+          s.feature_mask_level1.at<unsigned char>(v, u) = valid.at<unsigned char>(2 * v, 2 * u);
+      s.extractor.PrepareMask(s.feature_mask_level1.size(), s.feature_mask_level1);
+    } else {
+      s.extractor.PrepareMask(s.rectifier->valid_mask().size(), s.rectifier->valid_mask());
+    }
     if (options.photometric_refinement) s.aligner.PrepareMask(s.photometric_mask);
     if (options.photometric_refinement && options.deferred_keyframe_frames > 0) {
       s.job = std::make_unique<detail::KeyframeJob>();
@@ -1037,8 +1073,18 @@ void FrameTracker::Impl::RunJob() {
     j.cpu_ms = 1e3 * static_cast<double>(c1.tv_sec - c0.tv_sec) + 1e-6 * static_cast<double>(c1.tv_nsec - c0.tv_nsec);
   };
   // The feature path's steps 0-2 of a switch frame: features, guided matching around the direct result, RANSAC.
+  // The job's aligner holds the old keyframe's template (a copy) and the candidate's pyramid (features on its
+  // level 1 where features_on_level1).
   if (j.from_half) rectifier->Rectify(j.raw, &j.rectified);
-  extractor.ExtractFloor(*rectifier, j.rectified, &j.features);
+  w.CopyTemplateFrom(aligner);
+  w.SetExcludedRegion(j.excluded, j.excluded_level);
+  if (j.from_half) {
+    w.PrepareFrameLevel1(j.half, photometric_mask);
+    w.SetFrameLevel0(j.rectified);
+  } else {
+    w.PrepareFrame(j.rectified, photometric_mask);
+  }
+  DetectFeatures(j.rectified, w.frame_level(1), &j.features);
   detail::StaticRegionMask::FilterFeatures(j.excluded, j.excluded_level, &j.features);
   RigidFitOptions fit_options;
   fit_options.inlier_threshold_mm = options.ransac_threshold_px * rectifier->mm_per_px();
@@ -1063,14 +1109,6 @@ void FrameTracker::Impl::RunJob() {
   // the feature fit.
   Eigen::Matrix3d H_init = HomographyGuess(j.fit.T_a_b, j.prev_floor_distance_mm, j.prev_tilt_rad, &j.init);
   if (DifferencePx(j.T_direct, j.fit.T_a_b) <= options.photometric_max_correction_px) H_init = j.H_direct;
-  w.CopyTemplateFrom(aligner);
-  w.SetExcludedRegion(j.excluded, j.excluded_level);
-  if (j.from_half) {
-    w.PrepareFrameLevel1(j.half, photometric_mask);
-    w.SetFrameLevel0(j.rectified);
-  } else {
-    w.PrepareFrame(j.rectified, photometric_mask);
-  }
   j.aligned = w.Align(H_init, 0, 0);
   if (!j.aligned.success) return finish();
   // The warp check through the refined homography (as the feature path checks an accepted refinement), and the
@@ -1258,15 +1296,20 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     }
   }
 
-  // Feature path (Track(): on the full-resolution frame from here on). A deferred candidate is dropped: this
-  // frame switches synchronously where a switch is due.
+  // Feature path. A deferred candidate is dropped: this frame switches synchronously where a switch is due.
+  // Track(): the full-resolution frame is rectified where it is needed (FullResolution): features on it, the dense
+  // level 0, a new keyframe; features on level 1 come from the half-resolution frame.
   DropJob();
-  FullResolution();
   frames_since_features = 0;
   result.timing.path = TrackPath::kFeatures;
   {
+    if (!features_on_level1) FullResolution();
     const Stopwatch watch;
-    extractor.ExtractFloor(*rectifier, rectified, &cur_features);
+    if (features_on_level1 && !frame_prepared) {
+      aligner.PrepareFrame(rectified, photometric_mask);  // TrackRectified: its level 1 from the rectified frame
+      frame_prepared = true;
+    }
+    DetectFeatures(rectified, aligner.frame_level(1), &cur_features);
     if (options.mask_fixed_in_image) static_mask.FilterFeatures(&cur_features);
     result.timing.detect_ms = watch.ms();
   }
@@ -1288,6 +1331,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
       return lose("too few features (" + std::to_string(result.num_features) + " < " +
                   std::to_string(2 * options.min_inliers) + ")");
     tilt_chain.Reset();
+    FullResolution();
     MakeKeyframe(rectified, floor_scale.Start(), tilt_chain.tilt_rad());
     prev_t_ns = t_ns;
     lost_frames = 0;
@@ -1360,6 +1404,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     if (trackable && lost_frames >= 2) {
       // Re-acquire: the keyframe is out of reach; restart from this frame, holding the pose.
       tilt_chain.Predict(T_key_prev.translation_mm().norm());  // no tilt fit: the travel known up to the loss
+      FullResolution();
       MakeKeyframe(rectified, floor_scale.AddKeyframe(prev_floor_distance_mm, 0.0),
                    options.estimate_keyframe_tilt ? tilt_chain.tilt_rad() : prev_tilt_rad);
       prev_t_ns = t_ns;
@@ -1392,6 +1437,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   detail::PlanarMotion refined_motion;
   if (options.photometric_refinement && aligner.has_template()) {
     const Stopwatch watch;
+    const double rectify_before_ms = full_rectify_ms;  // FullResolution below is timed as rectify_ms
     detail::PlanarMotion init;
     Eigen::Matrix3d H_init = homography_guess(T_key_cur, &init);
     // Dense refinement on level 0, started from the direct result where it agrees with the feature fit (closer
@@ -1413,6 +1459,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     };
     const bool dense = switch_ahead(T_key_cur) || (!from_direct && lost_frames == 0);
     int finest_level = dense ? 0 : 1;  // of the homography measured (its noise, FrameMotion)
+    if (dense) FullResolution();
     detail::PhotometricAligner::Result aligned =
         dense ? aligner.Align(H_init, 0, 0) : aligner.Align(H_init, from_direct ? 1 : kDirectCoarsestLevel, 1);
     if (!dense && aligned.success) {
@@ -1421,11 +1468,12 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
                                   options.estimate_floor_distance, options.estimate_tilt),
           key_floor_distance_mm);
       if (switch_ahead(T_check)) {
+        FullResolution();
         aligned = aligner.Align(aligned.H_cur_key, 0, 0);
         finest_level = 0;
       }
     }
-    result.timing.photometric_ms += watch.ms();
+    result.timing.photometric_ms += watch.ms() - (full_rectify_ms - rectify_before_ms);
     result.photometric_rms = aligned.rms;
     if (aligned.success) {
       const Eigen::Matrix3d H_key_cur = aligned.H_cur_key.inverse();
@@ -1520,6 +1568,7 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
   if (switching) {
     Eigen::Vector2d key_tilt;
     const double key_distance_mm = SwitchChains(geometry, key_travel_mm, &key_tilt);
+    FullResolution();
     MakeKeyframe(rectified, key_distance_mm, key_tilt);
     result.keyframe_changed = true;
   } else {

@@ -58,6 +58,16 @@ struct FrameTrackerOptions {
   double ratio = 0.8;
   /// Optix mode: maximal Hamming distance of an accepted match, bits.
   int max_hamming = 64;
+  /// Optix mode: features are detected and described on the rectified image's half-resolution level (the
+  /// aligner's pyramid level 1; keypoints in rectified px) where that level still samples the floor at this or
+  /// finer, mm/px, and each of its feature grid cells is at least two descriptor patches (features.patch_size_px)
+  /// wide and high (a small image keeps its features on the rectified image); else on the rectified image. The extractor's FAST circle and ORB patch then cover the same floor
+  /// whatever the camera's resolution (thesis camera at 170 mm: 1288x964 0.235 mm/px, features on level 1 at
+  /// 0.47; 644x482 0.47 mm/px, features on the rectified image as before), and a feature frame that needs no
+  /// dense level-0 refinement (a re-acquisition, a periodic check) needs no full-resolution image (issue 8: the
+  /// relocalization frame's detection and full-resolution rectification). A keyframe map saved with one setting
+  /// does not match frames described with the other at the same camera resolution. 0: always the rectified image.
+  double feature_max_mm_per_px = 0.5;
 
   // ---- Motion prior / guided matching (optix mode) ----
   /// Use a constant-velocity prediction of the frame's motion to guide matching.
