@@ -4,6 +4,7 @@
 // alignment on the same template starts elsewhere.
 #include <catch2/catch.hpp>
 
+#include "blob_test_floor.hpp"
 #include "detail/photometric_aligner.hpp"
 
 #include <opencv2/imgproc.hpp>
@@ -22,15 +23,7 @@ constexpr double kFocal = 400.0;
 const Eigen::Vector2d kCenter(kW / 2.0, kH / 2.0);
 
 // A seeded blob texture, larger than the view.
-cv::Mat Floor() {
-  cv::Mat noise(3 * kH, 3 * kW, CV_8UC1);
-  cv::RNG rng(7);
-  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
-  cv::Mat floor;
-  cv::GaussianBlur(noise, floor, cv::Size(0, 0), 2.0);
-  cv::normalize(floor, floor, 30, 220, cv::NORM_MINMAX);
-  return floor;
-}
+cv::Mat Floor() { return optix::test::BlobFloor(3 * kW, 3 * kH, 7); }
 
 // Pixel homography of a similarity (shift in px, rotation, zoom) about the view's centre, and its normalized form.
 Eigen::Matrix3d PixelMotion(double dx, double dy, double angle_rad, double zoom) {

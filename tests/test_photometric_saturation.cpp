@@ -4,6 +4,7 @@
 // Normalize marks saturated pixels unusable (-1) like hot spots (issue 8: one image per sample instead of two).
 #include <catch2/catch.hpp>
 
+#include "blob_test_floor.hpp"
 #include "detail/photometric_aligner.hpp"
 
 #include <opencv2/imgproc.hpp>
@@ -22,15 +23,7 @@ constexpr double kFocal = 400.0;
 const Eigen::Vector2d kCenter(kW / 2.0, kH / 2.0);
 
 // A seeded blob texture (grey levels 30..220: nothing saturated), larger than the view.
-cv::Mat Floor() {
-  cv::Mat noise(2 * kH, 2 * kW, CV_8UC1);
-  cv::RNG rng(11);
-  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
-  cv::Mat floor;
-  cv::GaussianBlur(noise, floor, cv::Size(0, 0), 2.0);
-  cv::normalize(floor, floor, 30, 220, cv::NORM_MINMAX);
-  return floor;
-}
+cv::Mat Floor() { return optix::test::BlobFloor(2 * kW, 2 * kH, 11); }
 
 // Keyframe: the floor's view at (kW / 2, kH / 2); frame: the same floor shifted by (dx, dy) px.
 void Views(double dx, double dy, cv::Mat* key, cv::Mat* cur) {
