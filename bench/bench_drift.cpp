@@ -66,7 +66,8 @@
 //   realistic[wobble].
 // --variants "anchored tilt-on anchored+tilt-on": extra optix trackers on the same frames, rows "optix:<variant>"
 //   (anchored: floor_mean_window_mm = 0; tilt-on / tilt-off: estimate_tilt; fixed-distance: estimate_floor_distance
-//   off; reltilt-on: estimate_relative_tilt on (per-frame relative tilt, significance-gated); kftilt-off:
+//   off; reltilt-off / reltilt-on: estimate_relative_tilt (per-frame relative tilt, significance-gated; on by
+//   default); kftilt-off:
 //   estimate_keyframe_tilt off; direct-off: direct_tracking off; mask-off: mask_fixed_in_image
 //   off; raw-chain: floor_chain_filter off; sync-switch: deferred_keyframe_frames = 0; bilinear-l1:
 //   bspline_level1 off; full-res-features: feature_max_mm_per_px = 0, features on the rectified image).
@@ -144,7 +145,7 @@ std::vector<std::string> Split(const std::string& text) {
 }
 
 constexpr const char* kVariantWords =
-    "anchored, tilt-on, tilt-off, reltilt-on, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain, sync-switch, "
+    "anchored, tilt-on, tilt-off, reltilt-on, reltilt-off, fixed-distance, kftilt-off, direct-off, mask-off, raw-chain, sync-switch, "
     "bilinear-l1, full-res-features";
 
 // Applies a variant ("word+word": anchored, tilt-on, tilt-off, fixed-distance, kftilt-off, direct-off) to options.
@@ -162,6 +163,8 @@ bool ApplyVariant(const std::string& variant, FrameTrackerOptions* options) {
       options->estimate_tilt = false;
     } else if (word == "reltilt-on") {
       options->estimate_relative_tilt = true;  // per-frame relative tilt, significance-gated (detail::GatedRelativeTilt)
+    } else if (word == "reltilt-off") {
+      options->estimate_relative_tilt = false;  // each frame keeps its keyframe's tilt
     } else if (word == "fixed-distance") {
       options->estimate_floor_distance = false;  // the calibrated floor distance throughout
     } else if (word == "kftilt-off") {

@@ -200,20 +200,18 @@ struct FrameTrackerOptions {
   /// (bench_drift clean rows identical with it on) and test_tracker_drape_onset passes with it on. A switch frame
   /// compares its refinement with the feature fit through the motion with the keyframe's tilt (the feature fit
   /// takes the wobble's view shift into its translation), so switches across a large wobble change keep their
-  /// refinement and tilt fit. Same-binary on vs off (bench_drift --variants reltilt-on, 644x482 realistic s1):
-  /// straight terrazzo 0.072 -> 0.040 % (leg 0.195 -> 0.161 %, max 1.56 -> 0.85 mm); side-to-side envelope
-  /// 0.84 -> 0.23 % (terrazzo) / 0.85 -> 0.27 % (speckle), max 1.65 -> 1.08 / 1.61 -> 1.09 mm, but worst leg
-  /// 0.101 -> 0.140 / 0.109 -> 0.134 % (at the floor wave's bound, 0.128 %: the held tilt's view shift partly
-  /// cancelled the wave's scale error on that leg). The relative tilt is fitted with the keyframe's tilt free
-  /// under the tilt chain's posterior (held at its mean, the first keyframe's error pulled long steps' relative
-  /// tilt by ~57 % of it), and the wobble prior's walk is at most tilt_walk_deg_per_sqrt_m (a sheet sliding over
-  /// half the view, tests/test_tracker_safety's two-motion case, inflated the measured walk 4x and the gate then
-  /// passed its pull: a direct frame ok 1.6 mm off; it passes now with this option on). Off by default: on
-  /// straight@400 realistic the final error goes either way with it on (seeds 1-6, terrazzo 0.158 / 0.096 / 0.308
-  /// / 0.224 / 0.043 / 0.112 -> 0.194 / 0.068 / 0.273 / 0.309 / 0.025 / 0.066 %; the envelope lower on every seed):
-  /// there the path's error is the floor wave's scale error (the absolute distance is unobservable) plus, with
-  /// the tilt held, the wobble's view shift d (w_end - w_start), which adds or cancels by chance.
-  bool estimate_relative_tilt = false;
+  /// refinement and tilt fit. The relative tilt is fitted with the keyframe's tilt free under the tilt chain's
+  /// posterior (held at its mean, the first keyframe's error pulled long steps' relative tilt by ~57 % of it), and
+  /// the wobble prior's walk is at most tilt_walk_deg_per_sqrt_m (a sheet sliding over half the view,
+  /// tests/test_tracker_safety's two-motion case, inflated the measured walk 4x and the gate then passed its pull).
+  /// On by default: on the same frames (bench_drift --variants reltilt-off, 644x482 realistic seed 1, final % on
+  /// vs off; the full table in docs/results.md) it removes most of the wobble's view shift on turning paths
+  /// (random terrazzo 0.073 vs 0.156 %, four-points leg 0.20 vs 0.64 %, rotation leg 0.05 vs 0.23 %); on
+  /// straight@400 the final error goes either way (seeds 1-6, terrazzo 0.194 / 0.068 / 0.273 / 0.309 / 0.025 /
+  /// 0.066 vs 0.158 / 0.096 / 0.308 / 0.224 / 0.043 / 0.112 %; the envelope lower on every seed): there the path's
+  /// error is the floor wave's scale error (the absolute distance is unobservable) plus, with the tilt held, the
+  /// wobble's view shift d (w_end - w_start), which adds or cancels by chance. Clean-floor rows are identical.
+  bool estimate_relative_tilt = true;
   /// Significance a frame's relative tilt must reach to be used (chi-square, 2 degrees of freedom; 13.8: 0.1 % of
   /// noise-only frames pass); >= 0.
   double relative_tilt_min_chi2 = 13.8;
