@@ -17,13 +17,15 @@
 // cores, OpenCV's pool would only oversubscribe them, and single-thread figures must really use one core.
 //
 // Usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes "1288x964 644x482"] [--pattern NAME]
-//                    [--modes "optix thesis every-frame"] [--cache DIR] [--deferred L]
+//                    [--modes "optix thesis every-frame"] [--cache DIR] [--deferred L] [--dump FILE]
 // Defaults: 90 frames per size, the thesis "oblique" pattern at 150 mm/s, 30 fps (about 2 minutes on 2 cores).
 // --modes: which runs to time (every-frame: optix with direct_tracking off). --cache DIR: rendered frames are
 // written there as PNG (lossless) on the first run and read back on later runs with the same arguments (rendering
 // is most of the benchmark's time; the frames are identical either way). --deferred L: optix runs with
 // FrameTrackerOptions::deferred_keyframe_frames = L (default 0, the library default: synchronous switches); the
-// pipelined run then does the deferred switches' work on the tracker's keyframe worker.
+// pipelined run then does the deferred switches' work on the tracker's keyframe worker. --dump FILE: one line per
+// frame of each single-thread run (status, path, motions, floor estimates, accumulated pose; numbers at %.17g), to
+// show that a speed change leaves every result bit-identical (diff two builds' files).
 #include "thesis_camera.hpp"
 #include "optix/frame_tracker.hpp"
 #include "optix/loop_closer.hpp"
@@ -65,6 +67,7 @@ struct Args {
   bool optix = true, thesis = true, every_frame = true;
   std::string cache_dir;
   int deferred_frames = 0;  // FrameTrackerOptions::deferred_keyframe_frames of the optix runs
+  std::string dump_path;     // per-frame results of the single-thread runs (%.17g), empty: none
 };
 
 bool Parse(int argc, char** argv, Args* args) {
@@ -88,6 +91,8 @@ bool Parse(int argc, char** argv, Args* args) {
       args->cache_dir = value;
     } else if (flag == "--deferred") {
       args->deferred_frames = std::atoi(value.c_str());
+    } else if (flag == "--dump") {
+      args->dump_path = value;
     } else if (flag == "--modes") {
       args->optix = args->thesis = args->every_frame = false;
       std::istringstream in(value);
@@ -323,7 +328,20 @@ struct Consumer {
   }
 };
 
-RunStats RunSingle(const Sequence& seq, TrackerMode mode, int deferred_frames, bool direct = true) {
+// One line per frame of a single-thread run, every number at %.17g, so two builds can be compared bit for bit.
+void DumpFrame(std::FILE* out, const char* run, std::size_t k, const TrackResult& r, const SE2& T_world_base) {
+  std::fprintf(out, "%s %zu status %d path %d key %d in %d feat %d match %d prev %.17g %.17g %.17g key_cur %.17g %.17g "
+               "%.17g rms %.17g res %.17g d %.17g n %.17g %.17g %.17g world %.17g %.17g %.17g\n",
+               run, k, static_cast<int>(r.status), static_cast<int>(r.timing.path), r.keyframe_changed ? 1 : 0,
+               r.num_inliers, r.num_features, r.num_matches, r.T_prev_cur.translation_mm().x(),
+               r.T_prev_cur.translation_mm().y(), r.T_prev_cur.yaw_rad(), r.T_key_cur.translation_mm().x(),
+               r.T_key_cur.translation_mm().y(), r.T_key_cur.yaw_rad(), r.photometric_rms, r.residual_mm,
+               r.floor_distance_mm, r.floor_normal_cam.x(), r.floor_normal_cam.y(), r.floor_normal_cam.z(),
+               T_world_base.translation_mm().x(), T_world_base.translation_mm().y(), T_world_base.yaw_rad());
+}
+
+RunStats RunSingle(const Sequence& seq, TrackerMode mode, int deferred_frames, bool direct = true,
+                   std::FILE* dump = nullptr, const char* dump_run = "") {
   Consumer consumer(seq.calibration, mode, direct, deferred_frames, /*keyframe_worker=*/false);
   RunStats stats;
   cv::Mat rectified;
@@ -364,6 +382,7 @@ RunStats RunSingle(const Sequence& seq, TrackerMode mode, int deferred_frames, b
     if (r.status == TrackStatus::kLost) ++stats.lost;
     if (r.keyframe_changed) ++stats.keyframes;
     if (k > 0) consumer.accumulator.AddCameraMotion(r.T_prev_cur);
+    if (dump) DumpFrame(dump, dump_run, k, r, consumer.accumulator.T_world_base());
     const auto t3 = std::chrono::steady_clock::now();
     consumer.closer.Process(consumer.tracker.current_features(), consumer.accumulator.T_world_base(), r.status,
                             seq.t_ns[k]);
@@ -457,7 +476,7 @@ int main(int argc, char** argv) {
   Args args;
   if (!Parse(argc, argv, &args)) {
     std::cerr << "usage: bench_speed [--frames N] [--speed MM_S] [--fps F] [--sizes \"1288x964 644x482\"] "
-                 "[--pattern NAME] [--modes \"optix thesis every-frame\"] [--cache DIR] [--deferred L]\n";
+                 "[--pattern NAME] [--modes \"optix thesis every-frame\"] [--cache DIR] [--deferred L] [--dump FILE]\n";
     return 2;
   }
   char date[64];
@@ -476,6 +495,11 @@ int main(int argc, char** argv) {
     RunStats every_frame;  // optix only: direct_tracking off (features + dense refinement on every frame)
   };
   std::vector<Row> rows;
+  std::FILE* dump = nullptr;
+  if (!args.dump_path.empty() && !(dump = std::fopen(args.dump_path.c_str(), "w"))) {
+    std::cerr << "bench_speed: cannot write " << args.dump_path << "\n";
+    return 1;
+  }
   for (const auto& [width, height] : args.sizes) {
     const auto r0 = std::chrono::steady_clock::now();
     const Sequence seq = Render(args, width, height);
@@ -487,7 +511,8 @@ int main(int argc, char** argv) {
       Row row;
       row.size = std::to_string(width) + "x" + std::to_string(height);
       row.mode = mode;
-      row.single = RunSingle(seq, mode, args.deferred_frames);
+      const std::string run = row.size + (mode == TrackerMode::kOptix ? "_optix" : "_thesis");
+      row.single = RunSingle(seq, mode, args.deferred_frames, /*direct=*/true, dump, run.c_str());
       row.pipelined = RunPipelined(seq, mode, args.deferred_frames);
       if (mode == TrackerMode::kOptix && args.every_frame)
         row.every_frame = RunSingle(seq, mode, args.deferred_frames, false);
@@ -495,6 +520,7 @@ int main(int argc, char** argv) {
     }
     cv::setNumThreads(-1);
   }
+  if (dump) std::fclose(dump);
 
   std::printf("<!-- bench_speed -->\n");
   std::printf("Per stage, single thread: mean ms per frame over all frames (a stage that runs on some frames only "
