@@ -37,6 +37,41 @@ void PrepareDenominator(const cv::Mat& valid_mask, int radius_px, NormalizeWorks
   w->levels.reserve(static_cast<std::size_t>(valid_mask.total() / 64 + 1));
 }
 
+// The level-0 local mean, num / den where the denominator is usable (else 0; written so that it vectorizes: the
+// division never sees a denominator it would not use).
+inline float NormalizedLocalMean(float n, float d) {
+  const bool usable = d > 0.05f;
+  const float q = n / (usable ? d : 1.0f);
+  return usable ? q : 0.0f;
+}
+
+// Normalize's output: 100 * smooth / local mean where the local mean is usable (in (1, bright)) and the pixel is
+// not saturated, else -1, the local mean (NormalizedLocalMean of num over den) formed pixel by pixel. kExcluded:
+// den is *out itself (the excluded region's denominator, read at each pixel before the pixel is written: one
+// pointer, so the loop still vectorizes), and a valid pixel outside the weights (an excluded one) has local mean 0;
+// else den is the valid mask's (cached) and every pixel is counted.
+template <bool kExcluded>
+void NormalizedOutput(const cv::Mat& smooth, const cv::Mat& image, const cv::Mat& num, const cv::Mat& den,
+                      const cv::Mat& valid_mask, const cv::Mat& weight, float bright, int saturation_level,
+                      cv::Mat* out) {
+  for (int v = 0; v < out->rows; ++v) {
+    const float* ps = smooth.ptr<float>(v);
+    const float* pn = num.ptr<float>(v);
+    const unsigned char* pi = image.ptr<unsigned char>(v);
+    float* po = out->ptr<float>(v);
+    const float* pd = kExcluded ? po : den.ptr<float>(v);
+    const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
+    const float* pw = weight.ptr<float>(v);
+    for (int u = 0; u < out->cols; ++u) {
+      float l = NormalizedLocalMean(pn[u], pd[u]);
+      if (kExcluded) l = pw[u] > 0.0f || pm[u] == 0 ? l : 0.0f;
+      const bool usable = l > 1.0f && l < bright && pi[u] < saturation_level;
+      const float q = 100.0f * ps[u] / (usable ? l : 1.0f);
+      po[u] = usable ? q : -1.0f;
+    }
+  }
+}
+
 // excluded (SetExcludedRegion: content fixed in the image, e.g. a drape; non-zero = excluded, 1/2^shift of the
 // image size; empty = none) is left out of the local mean: a dark drape inside the window would lower the local
 // mean of the floor pixels next to it by a factor fixed in the image, which the floor moving under it then carries
@@ -69,8 +104,9 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
   const cv::Mat* den = &w->den;
   const bool exclude = !excluded.empty();
   if (exclude) {
-    // Weights valid and not excluded (1, else 0) into local, their two box passes into *out (both scratch here:
-    // local and out are written below); the denominator changes with the excluded region, so it is not cached.
+    // Weights valid and not excluded (1, else 0) into local (kept: the pixels the local mean counts), their two box
+    // passes into *out (the denominator, which the output overwrites pixel by pixel); it changes with the excluded
+    // region, so it is not cached.
     const int half = shift > 0 ? 1 << (shift - 1) : 0;
     for (int v = 0; v < w->local.rows; ++v) {
       const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
@@ -89,39 +125,19 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
   }
   for (int pass = 0; pass < 2; ++pass)  // two box passes: a smooth (triangular) window
     cv::boxFilter(w->num, w->num, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_CONSTANT);
-  // The local mean, num / den where the denominator is usable (else 0; written so that it vectorizes: the
-  // division never sees a denominator it would not use).
-  const auto local_mean = [](float n, float d) {
-    const bool usable = d > 0.05f;
-    const float q = n / (usable ? d : 1.0f);
-    return usable ? q : 0.0f;
-  };
+  // The pixels the local mean counts (the weights above: valid, and not excluded).
+  const cv::Mat& weight = exclude ? w->local : w->mask_f;
   std::vector<float>& levels = w->levels;
   levels.clear();
-  if (exclude) {
-    for (int v = 0; v < w->local.rows; ++v) {
-      const float* pn = w->num.ptr<float>(v);
-      const float* pd = den->ptr<float>(v);
-      const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
-      float* pl = w->local.ptr<float>(v);
-      // Used: valid and not excluded (local holds the weights); excluded pixels are unusable, the hot-spot level
-      // is sampled on the used pixels only.
-      for (int u = 0; u < w->local.cols; ++u) {
-        const bool used = pl[u] > 0.0f;
-        pl[u] = (used || pm[u] == 0) && pd[u] > 0.05f ? pn[u] / pd[u] : 0.0f;
-        if (used && (u % 8) == 0 && (v % 8) == 0) levels.push_back(pl[u]);
-      }
-    }
-  } else {
-    // Every 8th pixel of every 8th row inside the mask, in scan order; the full image's local mean is formed
-    // with the output below (one pass instead of a stored local-mean image and a second pass, issue 8).
-    for (int v = 0; v < w->local.rows; v += 8) {
-      const float* pn = w->num.ptr<float>(v);
-      const float* pd = den->ptr<float>(v);
-      const unsigned char* pm = valid_mask.ptr<unsigned char>(v);
-      for (int u = 0; u < w->local.cols; u += 8)
-        if (pm[u]) levels.push_back(local_mean(pn[u], pd[u]));
-    }
+  // Every 8th pixel of every 8th row that the local mean counts, in scan order (excluded pixels are unusable, so the
+  // hot-spot level is sampled on the used pixels only); the full image's local mean is formed with the output
+  // below (one pass instead of a stored local-mean image and a second pass, issue 8).
+  for (int v = 0; v < w->local.rows; v += 8) {
+    const float* pn = w->num.ptr<float>(v);
+    const float* pd = den->ptr<float>(v);
+    const float* pw = weight.ptr<float>(v);
+    for (int u = 0; u < w->local.cols; u += 8)
+      if (pw[u] > 0.0f) levels.push_back(NormalizedLocalMean(pn[u], pd[u]));
   }
   // Specular hot spots of the light are fixed in the image and far brighter than the floor around them: their
   // pixels (local mean well above the image's typical level) are marked unusable (-1) instead of being aligned.
@@ -131,32 +147,10 @@ void Normalize(const cv::Mat& image, const cv::Mat& valid_mask, double sigma, in
     bright = 1.35f * levels[levels.size() / 2];
   }
   out->create(smooth.size(), CV_32F);
-  if (!exclude) {
-    for (int v = 0; v < out->rows; ++v) {
-      const float* ps = smooth.ptr<float>(v);
-      const float* pn = w->num.ptr<float>(v);
-      const float* pd = den->ptr<float>(v);
-      const unsigned char* pi = image.ptr<unsigned char>(v);
-      float* po = out->ptr<float>(v);
-      for (int u = 0; u < out->cols; ++u) {
-        const float l = local_mean(pn[u], pd[u]);
-        const bool usable = l > 1.0f && l < bright && pi[u] < saturation_level;
-        const float q = 100.0f * ps[u] / (usable ? l : 1.0f);
-        po[u] = usable ? q : -1.0f;
-      }
-    }
-    return;
-  }
-  for (int v = 0; v < out->rows; ++v) {
-    const float* ps = smooth.ptr<float>(v);
-    const float* pl = w->local.ptr<float>(v);
-    const unsigned char* pi = image.ptr<unsigned char>(v);
-    float* po = out->ptr<float>(v);
-    for (int u = 0; u < out->cols; ++u) {
-      const bool usable = pl[u] > 1.0f && pl[u] < bright && pi[u] < saturation_level;
-      const float q = 100.0f * ps[u] / (usable ? pl[u] : 1.0f);
-      po[u] = usable ? q : -1.0f;
-    }
+  if (exclude) {
+    NormalizedOutput<true>(smooth, image, w->num, *out, valid_mask, weight, bright, saturation_level, out);
+  } else {
+    NormalizedOutput<false>(smooth, image, w->num, w->den, valid_mask, weight, bright, saturation_level, out);
   }
 }
 
@@ -541,12 +535,17 @@ void PhotometricAligner::BuildFromLevel1(Image* image, std::vector<std::uint16_t
   for (int v = 0; v < image->local.rows; ++v) {
     float* pl = image->local.ptr<float>(v);
     const float* pd = geometry_.norm_den.ptr<float>(v);
-    const unsigned char* pm = mask.ptr<unsigned char>(v);
+    // num / den where the denominator is usable, else 0 (the division never sees a denominator it would not use,
+    // so the loop vectorizes), then every 2nd pixel of every 2nd row inside the mask sampled, in scan order.
     for (int u = 0; u < image->local.cols; ++u) {
-      pl[u] = pd[u] > 0.05f ? pl[u] / pd[u] : 0.0f;
-      if (pm[u] && (u % 2) == 0 && (v % 2) == 0 && levels_sample->size() < max_samples)
-        levels_sample->push_back(pl[u]);
+      const bool usable = pd[u] > 0.05f;
+      const float q = pl[u] / (usable ? pd[u] : 1.0f);
+      pl[u] = usable ? q : 0.0f;
     }
+    if ((v % 2) != 0) continue;
+    const unsigned char* pm = mask.ptr<unsigned char>(v);
+    for (int u = 0; u < image->local.cols; u += 2)
+      if (pm[u] && levels_sample->size() < max_samples) levels_sample->push_back(pl[u]);
   }
   float bright = std::numeric_limits<float>::max();
   if (!levels_sample->empty()) {
@@ -1210,12 +1209,6 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   }
   set_covariance();
   return H.allFinite();
-}
-
-bool PhotometricAligner::Excluded(double u0, double v0) const {
-  if (!(u0 >= 0.0 && v0 >= 0.0)) return false;
-  const int iu = ExcludedIndex(static_cast<int>(u0 + 0.5)), iv = ExcludedIndex(static_cast<int>(v0 + 0.5));
-  return iu < excluded_.cols && iv < excluded_.rows && excluded_.ptr<unsigned char>(iv)[iu] != 0;
 }
 
 PhotometricAligner::Result PhotometricAligner::Align(const Eigen::Matrix3d& H_init, int coarsest, int finest) {

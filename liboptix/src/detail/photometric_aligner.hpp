@@ -256,7 +256,12 @@ class PhotometricAligner {
   double gain_ = 1.0, offset_ = 0.0;
   cv::Mat excluded_;  // SetExcludedRegion
   int excluded_shift_ = 0;
-  bool Excluded(double u0, double v0) const;  // level-0 pixel on excluded_
+  // Level-0 pixel on excluded_ (inline: AlignLevel tests each template pixel's landing position with it).
+  bool Excluded(double u0, double v0) const {
+    if (!(u0 >= 0.0 && v0 >= 0.0)) return false;
+    const int iu = ExcludedIndex(static_cast<int>(u0 + 0.5)), iv = ExcludedIndex(static_cast<int>(v0 + 0.5));
+    return iu < excluded_.cols && iv < excluded_.rows && excluded_.ptr<unsigned char>(iv)[iu] != 0;
+  }
   // excluded_ index of level-0 index i (its pixel j is centred on level-0 pixel 2^shift j: the nearest one).
   int ExcludedIndex(int i) const {
     return excluded_shift_ > 0 ? (i + (1 << (excluded_shift_ - 1))) >> excluded_shift_ : i;

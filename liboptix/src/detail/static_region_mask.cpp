@@ -131,13 +131,14 @@ void StaticRegionMask::Update(const cv::Mat& valid) {
   const int w = valid.cols, h = valid.rows;
   // Plain running mean over the first samples, then exponential (about `window` samples).
   const float alpha = static_cast<float>(std::max(1.0 / (samples_ + 1), 1.0 / options_.window));
+  // (__restrict: six distinct images; with them the loop vectorizes, the same operations per pixel.)
   for (int v = 0; v < h; ++v) {
-    float* pgx = gx_.ptr<float>(v);
-    float* pgy = gy_.ptr<float>(v);
-    float* pe = energy_.ptr<float>(v);
-    float* pf = fixed2_.ptr<float>(v);
-    const float* sx = last_gx_.ptr<float>(v);
-    const float* sy = last_gy_.ptr<float>(v);
+    float* __restrict pgx = gx_.ptr<float>(v);
+    float* __restrict pgy = gy_.ptr<float>(v);
+    float* __restrict pe = energy_.ptr<float>(v);
+    float* __restrict pf = fixed2_.ptr<float>(v);
+    const float* __restrict sx = last_gx_.ptr<float>(v);
+    const float* __restrict sy = last_gy_.ptr<float>(v);
     for (int u = 0; u < w; ++u) {
       const float gx = pgx[u] + alpha * (sx[u] - pgx[u]);
       const float gy = pgy[u] + alpha * (sy[u] - pgy[u]);
