@@ -38,6 +38,7 @@ add_library(optix STATIC
   src/detail/static_region_mask.cpp
   src/detail/alignment_checks.cpp
   src/detail/binomial5.cpp
+  src/detail/remap_linear.cpp
   src/detail/keyframe_tilt.cpp
   src/calibration_file.cpp
   src/image_file.cpp

@@ -2,6 +2,7 @@
 #include "optix/rectifier.hpp"
 
 #include "detail/binomial5.hpp"
+#include "detail/remap_linear.hpp"
 
 #include <opencv2/imgproc.hpp>
 
@@ -93,7 +94,7 @@ void Rectifier::RectifyHalf(const cv::Mat& source, cv::Mat* half, cv::Mat* scrat
   cv::Mat smoothed = scratch->rowRange(0, source.rows);
   cv::Mat sums(source.rows, source.cols, CV_16UC1, scratch->ptr(source.rows));
   detail::Binomial5(source, &smoothed, &sums);
-  cv::remap(smoothed, *half, map_half_1_, map_half_2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  detail::RemapLinear8U(smoothed, map_half_1_, map_half_2_, half);  // cv::remap's result, bit for bit
 }
 
 void Rectifier::Rectify(const cv::Mat& source, cv::Mat* rectified) const {
@@ -104,7 +105,7 @@ void Rectifier::Rectify(const cv::Mat& source, cv::Mat* rectified) const {
                                 std::to_string(source.rows) + ", calibration is " +
                                 std::to_string(calib.image_width) + "x" + std::to_string(calib.image_height));
   if (fixed_point_) {
-    cv::remap(source, *rectified, map_fixed_1_, map_fixed_2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    detail::RemapLinear8U(source, map_fixed_1_, map_fixed_2_, rectified);  // cv::remap's result, bit for bit
   } else {
     cv::remap(source, *rectified, map_x_, map_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
   }
