@@ -39,6 +39,8 @@ add_library(optix STATIC
   src/detail/alignment_checks.cpp
   src/detail/binomial5.cpp
   src/detail/remap_linear.cpp
+  src/detail/corner_subpix.cpp
+  src/detail/hamming_match.cpp
   src/detail/keyframe_tilt.cpp
   src/calibration_file.cpp
   src/image_file.cpp

@@ -87,6 +87,10 @@ optix_add_test(test_warp_check_subsample SOURCES test_warp_check_subsample.cpp L
 target_include_directories(test_warp_check_subsample PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 optix_add_test(test_remap_linear SOURCES test_remap_linear.cpp LIBS optix)
 target_include_directories(test_remap_linear PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
+optix_add_test(test_corner_subpix SOURCES test_corner_subpix.cpp LIBS optix optix_sim)
+target_include_directories(test_corner_subpix PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
+optix_add_test(test_hamming_match SOURCES test_hamming_match.cpp LIBS optix)
+target_include_directories(test_hamming_match PRIVATE ${PROJECT_SOURCE_DIR}/liboptix/src)
 # bench/update_results.sh's splice logic on fake benchmark output (bash + coreutils only).
 add_test(NAME test_update_results COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_update_results.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(test_update_results PROPERTIES TIMEOUT 300 LABELS bench)

@@ -3,11 +3,15 @@
 
 #include "optix/rectifier.hpp"
 
+#include "detail/corner_subpix.hpp"
+#include "detail/hamming_match.hpp"
+
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <mutex>
@@ -55,19 +59,23 @@ FeatureExtractor::FeatureExtractor(const FeatureExtractorOptions& options)
 
 namespace {
 
-// Intensity-centroid orientation (ORB's oFAST), degrees as cv::KeyPoint::angle wants.
+// Intensity-centroid orientation (ORB's oFAST), degrees as cv::KeyPoint::angle wants. The moments are sums of
+// integers, so they are accumulated exactly in integers (a double sum of them is exact too, in any order: the
+// same moments as a double accumulation, in a loop the compiler vectorizes).
 float IntensityCentroidAngleDeg(const cv::Mat& image, const cv::Point& centre, int radius) {
-  double m10 = 0.0, m01 = 0.0;
+  std::int64_t m10 = 0, m01 = 0;
   for (int dy = -radius; dy <= radius; ++dy) {
-    const unsigned char* row = image.ptr<unsigned char>(centre.y + dy);
+    const unsigned char* row = image.ptr<unsigned char>(centre.y + dy) + centre.x;
     const int half = static_cast<int>(std::sqrt(static_cast<double>(radius * radius - dy * dy)));
+    int sum = 0, weighted = 0;
     for (int dx = -half; dx <= half; ++dx) {
-      const double value = row[centre.x + dx];
-      m10 += dx * value;
-      m01 += dy * value;
+      sum += row[dx];
+      weighted += dx * row[dx];
     }
+    m10 += weighted;
+    m01 += static_cast<std::int64_t>(dy) * sum;
   }
-  double angle = std::atan2(m01, m10) * 180.0 / kPi;
+  double angle = std::atan2(static_cast<double>(m01), static_cast<double>(m10)) * 180.0 / kPi;
   if (angle < 0.0) angle += 360.0;
   return static_cast<float>(angle);
 }
@@ -175,8 +183,9 @@ void FeatureExtractor::Extract(const cv::Mat& image, const cv::Mat& mask, FrameF
     corners.reserve(selected.size());
     for (const cv::KeyPoint& kp : selected) corners.push_back(kp.pt);
     const int w = options_.subpixel_window_px;
-    cv::cornerSubPix(image, corners, cv::Size(w, w), cv::Size(-1, -1),
-                     cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 10, 0.01));
+    // cv::cornerSubPix(image, corners, Size(w, w), Size(-1, -1), TermCriteria(COUNT | EPS, 10, 0.01)), bit for bit,
+    // without its per-iteration getRectSubPix call (detail/corner_subpix.hpp).
+    detail::RefineCornersSubPix(image, w, 10, 0.01, &corners);
     for (std::size_t i = 0; i < selected.size(); ++i) {
       // Keep the FAST position when the refinement wandered off (an edge rather than a corner).
       if (std::abs(corners[i].x - selected[i].pt.x) <= w && std::abs(corners[i].y - selected[i].pt.y) <= w)
@@ -211,76 +220,6 @@ void FeatureExtractor::ExtractFloor(const Rectifier& rectifier, const cv::Mat& r
   AssignFloorPoints(rectifier, features);
 }
 
-namespace {
-
-// Hamming distance of 256-bit descriptors. Without the POPCNT instruction enabled, __builtin_popcountll compiles
-// to a library call (__popcountdi2) on x86, which dominated matching. The candidate scan is therefore compiled
-// twice on x86 with GCC / Clang: once for the baseline ISA and once with target("popcnt"), chosen once at run time
-// from CPUID; the always-inline distance is expanded inside each, so the clone uses the instruction. Other
-// architectures (and compilers) build the portable scan only.
-#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
-#define OPTIX_POPCNT_DISPATCH 1
-#define OPTIX_ALWAYS_INLINE __attribute__((always_inline)) inline
-#else
-#define OPTIX_ALWAYS_INLINE inline
-#endif
-
-OPTIX_ALWAYS_INLINE int Hamming256(const unsigned char* a, const unsigned char* b) {
-  int bits = 0;
-  for (int k = 0; k < 32; k += 8) {
-    std::uint64_t wa, wb;
-    std::memcpy(&wa, a + k, 8);
-    std::memcpy(&wb, b + k, 8);
-    bits += __builtin_popcountll(wa ^ wb);
-  }
-  return bits;
-}
-
-struct BestTwo {
-  int best = -1;
-  int best_d = 1 << 20;
-  int second_d = 1 << 20;
-};
-
-// Best two of the train rows indices[0..count) (all rows 0..count when indices is null) for one query descriptor.
-OPTIX_ALWAYS_INLINE void ScanBody(const unsigned char* query, const cv::Mat& train, const int* indices, int count,
-                                  BestTwo* out) {
-  for (int k = 0; k < count; ++k) {
-    const int t = indices ? indices[k] : k;
-    const int d = Hamming256(query, train.ptr<unsigned char>(t));
-    if (d < out->best_d) {
-      out->second_d = out->best_d;
-      out->best_d = d;
-      out->best = t;
-    } else if (d < out->second_d) {
-      out->second_d = d;
-    }
-  }
-}
-
-void ScanPortable(const unsigned char* query, const cv::Mat& train, const int* indices, int count, BestTwo* out) {
-  ScanBody(query, train, indices, count, out);
-}
-
-#ifdef OPTIX_POPCNT_DISPATCH
-__attribute__((target("popcnt"))) void ScanPopcnt(const unsigned char* query, const cv::Mat& train,
-                                                  const int* indices, int count, BestTwo* out) {
-  ScanBody(query, train, indices, count, out);
-}
-#endif
-
-using ScanFunction = void (*)(const unsigned char*, const cv::Mat&, const int*, int, BestTwo*);
-
-ScanFunction PickScan() {
-#ifdef OPTIX_POPCNT_DISPATCH
-  __builtin_cpu_init();
-  if (__builtin_cpu_supports("popcnt")) return ScanPopcnt;
-#endif
-  return ScanPortable;
-}
-
-}  // namespace
-
 std::vector<FeatureMatch> MatchFeatures(const FrameFeatures& query, const FrameFeatures& train,
                                         const MatchOptions& options, const SE2& T_train_query_prior) {
   std::vector<FeatureMatch> matches;
@@ -294,20 +233,10 @@ std::vector<FeatureMatch> MatchFeatures(const FrameFeatures& query, const FrameF
                  static_cast<int>(train.points_cam_mm.size()) != nt))
     throw std::invalid_argument("MatchFeatures: guided matching needs points_cam_mm for every feature");
 
-  // Best two train candidates for each query.
-  static const ScanFunction scan = PickScan();
-  std::vector<int> best(nq, -1), best_d(nq, 1 << 20), second_d(nq, 1 << 20);
-  auto store = [&](int q, const BestTwo& b) {
-    best[q] = b.best;
-    best_d[q] = b.best_d;
-    second_d[q] = b.second_d;
-  };
+  // Best two train candidates for each query (detail/hamming_match.hpp).
+  std::vector<detail::BestTwo> found(static_cast<std::size_t>(nq));
   if (!guided) {
-    for (int q = 0; q < nq; ++q) {
-      BestTwo b;
-      scan(query.descriptors.ptr<unsigned char>(q), train.descriptors, nullptr, nt, &b);
-      store(q, b);
-    }
+    detail::ScanAll(query.descriptors, train.descriptors, found.data());
   } else {
     // Uniform grid over the train points, cell size = search radius.
     const double cell = options.search_radius_mm;
@@ -341,10 +270,8 @@ std::vector<FeatureMatch> MatchFeatures(const FrameFeatures& query, const FrameF
             if ((train.points_cam_mm[t] - predicted).squaredNorm() <= r2) candidates.push_back(t);
         }
       }
-      BestTwo b;
-      scan(query.descriptors.ptr<unsigned char>(q), train.descriptors, candidates.data(),
-           static_cast<int>(candidates.size()), &b);
-      store(q, b);
+      detail::ScanCandidates(query.descriptors.ptr<unsigned char>(q), train.descriptors, candidates.data(),
+                             static_cast<int>(candidates.size()), &found[q]);
     }
   }
 
@@ -354,17 +281,19 @@ std::vector<FeatureMatch> MatchFeatures(const FrameFeatures& query, const FrameF
     reverse_best.assign(nt, -1);
     std::vector<int> reverse_d(nt, 1 << 20);
     for (int q = 0; q < nq; ++q) {
-      if (best[q] >= 0 && best_d[q] < reverse_d[best[q]]) {
-        reverse_d[best[q]] = best_d[q];
-        reverse_best[best[q]] = q;
+      const detail::BestTwo& f = found[q];
+      if (f.best >= 0 && f.best_d < reverse_d[f.best]) {
+        reverse_d[f.best] = f.best_d;
+        reverse_best[f.best] = q;
       }
     }
   }
   for (int q = 0; q < nq; ++q) {
-    if (best[q] < 0 || best_d[q] > options.max_hamming) continue;
-    if (options.ratio < 1.0 && second_d[q] < (1 << 20) && best_d[q] >= options.ratio * second_d[q]) continue;
-    if (options.cross_check && reverse_best[best[q]] != q) continue;
-    matches.push_back(FeatureMatch{q, best[q], best_d[q]});
+    const detail::BestTwo& f = found[q];
+    if (f.best < 0 || f.best_d > options.max_hamming) continue;
+    if (options.ratio < 1.0 && f.second_d < (1 << 20) && f.best_d >= options.ratio * f.second_d) continue;
+    if (options.cross_check && reverse_best[f.best] != q) continue;
+    matches.push_back(FeatureMatch{q, f.best, f.best_d});
   }
   return matches;
 }
