@@ -4,8 +4,9 @@
 // Part 1, real features: the simulator renders a drive at 1288x964 and at 644x482 (thesis camera): out 200 mm and
 // back (keyframes, a loop closure, a pose-graph solve), a dwell on the saved start "A" while targeted (absolute
 // fixes), 3 black frames (lost) and the dwell again (relocalization), then out again over mapped floor. The
-// FrameTracker's features, relative poses and Track time (thread CPU and wall) of every frame are recorded once;
-// the LoopCloser then replays them --repeats times from a fresh state, and each frame's LoopCloser::Process time is
+// FrameTracker runs --repeats times over the frames (a fresh tracker each time, identical results): each frame's
+// Track time (thread CPU and wall) is the median of the runs, its features and relative pose the first run's; the
+// LoopCloser then replays them --repeats times from a fresh state, and each frame's LoopCloser::Process time is
 // filed under what the frame did. A second table gives the whole frame on the caller's thread (Track + Process) per
 // kind and its ratio to the median ordinary relative frame (issue #8: loop closure and relocalization frames no
 // slower than 2x a relative frame).
@@ -104,9 +105,10 @@ double WallMs() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-// track_ms / track_wall_ms: FrameTracker::Track's thread CPU and wall time of each frame.
+// track_ms / track_wall_ms: FrameTracker::Track's thread CPU and wall time of each frame, the median over
+// `repeats` runs of a fresh tracker on the same frames (the runs' results are identical: the first run's are kept).
 // cache_dir (may be empty): rendered frames are read from / written to it as PNG (rendering dominates the run).
-std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, const std::string& cache_dir,
+std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, const std::string& cache_dir, int repeats,
                                        std::vector<double>* track_ms, std::vector<double>* track_wall_ms) {
   sim::TextureOptions texture_options;
   texture_options.kind = sim::TextureKind::kTerrazzo;
@@ -115,11 +117,7 @@ std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, con
   sim::RenderOptions render;
   render.supersampling = 1;
   render.max_time_samples = 1;
-  FrameTracker tracker(calibration, FrameTrackerOptions());
-  PoseAccumulatorOptions accumulator_options;
-  accumulator_options.T_base_cam = calibration.T_base_cam;
-  PoseAccumulator accumulator(accumulator_options);
-  std::vector<RecordedFrame> frames;
+  std::vector<cv::Mat> images;
   for (int k = 0; k < kDriveFrames; ++k) {
     bool black = false;
     const SE2 T_world_cam = DrivePose(k, &black) * calibration.T_base_cam;
@@ -136,24 +134,40 @@ std::vector<RecordedFrame> RecordDrive(const CameraCalibration& calibration, con
         if (!cached.empty()) cv::imwrite(cached, image);
       }
     }
-    const TimestampNs t_ns = static_cast<TimestampNs>(k) * 33333333LL;
-    const double start = ThreadCpuMs(), wall_start = WallMs();
-    const TrackResult track = tracker.Track(image, t_ns);
-    track_ms->push_back(ThreadCpuMs() - start);
-    track_wall_ms->push_back(WallMs() - wall_start);
-    if (track.status != TrackStatus::kLost) accumulator.AddCameraMotion(track.T_prev_cur);
-    RecordedFrame f;
-    f.features = tracker.current_features();
-    f.features.descriptors = f.features.descriptors.clone();
-    f.T_odom_base = accumulator.T_world_base();
-    f.status = track.status;
-    f.path = track.timing.path;
-    f.timing = track.timing;
-    f.keyframe_switched = track.keyframe_changed;
-    f.t_ns = t_ns;
-    if (k == 2) f.command = "save";
-    if (k == 60) f.command = "target";
-    frames.push_back(std::move(f));
+    images.push_back(image);
+  }
+  std::vector<std::vector<double>> cpu(kDriveFrames), wall(kDriveFrames);
+  std::vector<RecordedFrame> frames;
+  for (int r = 0; r < repeats; ++r) {
+    FrameTracker tracker(calibration, FrameTrackerOptions());
+    PoseAccumulatorOptions accumulator_options;
+    accumulator_options.T_base_cam = calibration.T_base_cam;
+    PoseAccumulator accumulator(accumulator_options);
+    for (int k = 0; k < kDriveFrames; ++k) {
+      const TimestampNs t_ns = static_cast<TimestampNs>(k) * 33333333LL;
+      const double start = ThreadCpuMs(), wall_start = WallMs();
+      const TrackResult track = tracker.Track(images[k], t_ns);
+      cpu[k].push_back(ThreadCpuMs() - start);
+      wall[k].push_back(WallMs() - wall_start);
+      if (r > 0) continue;
+      if (track.status != TrackStatus::kLost) accumulator.AddCameraMotion(track.T_prev_cur);
+      RecordedFrame f;
+      f.features = tracker.current_features();
+      f.features.descriptors = f.features.descriptors.clone();
+      f.T_odom_base = accumulator.T_world_base();
+      f.status = track.status;
+      f.path = track.timing.path;
+      f.timing = track.timing;
+      f.keyframe_switched = track.keyframe_changed;
+      f.t_ns = t_ns;
+      if (k == 2) f.command = "save";
+      if (k == 60) f.command = "target";
+      frames.push_back(std::move(f));
+    }
+  }
+  for (int k = 0; k < kDriveFrames; ++k) {
+    track_ms->push_back(Quantile(cpu[k], 0.5));
+    track_wall_ms->push_back(Quantile(wall[k], 0.5));
   }
   return frames;
 }
@@ -398,7 +412,7 @@ int main(int argc, char** argv) {
     for (int c = 0; c < 2; ++c) {
       std::fprintf(stderr, "rendering and tracking %d frames at %dx%d...\n", kDriveFrames, calibrations[c].image_width,
                    calibrations[c].image_height);
-      const std::vector<RecordedFrame> frames = RecordDrive(calibrations[c], cache_dir, &track_ms[c], &track_wall_ms[c]);
+      const std::vector<RecordedFrame> frames = RecordDrive(calibrations[c], cache_dir, repeats, &track_ms[c], &track_wall_ms[c]);
       std::vector<double> counts;
       for (const RecordedFrame& f : frames)
         if (f.status != TrackStatus::kLost) counts.push_back(static_cast<double>(f.features.size()));
@@ -406,7 +420,7 @@ int main(int argc, char** argv) {
       std::vector<KindTimes> by_kind;
       ReplayDrive(calibrations[c], frames, track_ms[c], track_wall_ms[c], repeats, &by_kind);
       results.push_back(by_kind);
-      // Where a relocalization frame's time goes: the FrameTracker's stages on it (wall ms, recorded once).
+      // Where a relocalization frame's time goes: the FrameTracker's stages on it (wall ms, the first run's).
       std::string line = std::to_string(calibrations[c].image_width) + "x" + std::to_string(calibrations[c].image_height) + ":";
       for (std::size_t i : by_kind[7].frames) {
         const TrackTiming& t = frames[i].timing;
