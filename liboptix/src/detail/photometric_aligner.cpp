@@ -251,14 +251,29 @@ void BoxFilter(const cv::Mat& src, int r, cv::Mat* tmp, cv::Mat* dst) {
       if (u - r >= 0) sum -= in[u - r];
     }
   }
-  for (v = 0; v < h; ++v) {  // vertical sums of 2r + 1 rows
+  // Vertical sums of 2r + 1 rows, per pixel from 0 in row order (the same additions), kChunk columns at a time in
+  // an accumulator the compiler keeps in registers (instead of adding each row into the output row in memory).
+  constexpr int kChunk = 32;
+  for (v = 0; v < h; ++v) {
     float* out = dst->ptr<float>(v);
-    std::fill(out, out + w, 0.0f);
-    for (int dv = std::max(0, v - r); dv <= std::min(h - 1, v + r); ++dv) {
-      const float* in = tmp->ptr<float>(dv);
-      for (int u = 0; u < w; ++u) out[u] += in[u];
+    const int lo = std::max(0, v - r), hi = std::min(h - 1, v + r);
+    for (int u0 = 0; u0 < w; u0 += kChunk) {
+      float acc[kChunk] = {};
+      if (u0 + kChunk <= w) {
+        for (int dv = lo; dv <= hi; ++dv) {
+          const float* in = tmp->ptr<float>(dv) + u0;
+          for (int j = 0; j < kChunk; ++j) acc[j] += in[j];
+        }
+        for (int j = 0; j < kChunk; ++j) out[u0 + j] = acc[j] * scale;
+      } else {
+        const int len = w - u0;
+        for (int dv = lo; dv <= hi; ++dv) {
+          const float* in = tmp->ptr<float>(dv) + u0;
+          for (int j = 0; j < len; ++j) acc[j] += in[j];
+        }
+        for (int j = 0; j < len; ++j) out[u0 + j] = acc[j] * scale;
+      }
     }
-    for (int u = 0; u < w; ++u) out[u] *= scale;
   }
 }
 
@@ -999,6 +1014,10 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
   const bool normalized = options_.normalization_radius_px > 0;
   const cv::Mat& local = cur_.local;
   constexpr double kNormInv = 1.0 / (1 << kNormLevel);
+  const unsigned char* const raw_data = raw.data;
+  const std::size_t raw_step = raw.step[0];
+  const unsigned char* const local_data = local.data;
+  const std::size_t local_step = local.empty() ? 0 : local.step[0];
   const Eigen::Matrix<double, 8, 4> basis = SimilarityBasis();
   const double corner_x = 0.5 * geometry_.size.width / focal_px_, corner_y = 0.5 * geometry_.size.height / focal_px_;
   std::fill(t.weight.begin(), t.weight.end(), 1.0);
@@ -1036,21 +1055,30 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       return false;
     }
     result->iterations = it + 1;
-    // Sample the current frame at the warped template points.
+    // Sample the current frame at the warped template points. The homography, the centre and the template's
+    // arrays are read through locals: the 8-bit flag stores below may alias anything, so read through H, the
+    // members and the vectors they were reloaded at every pixel (the same values and operations).
+    const double h00 = H(0, 0), h01 = H(0, 1), h02 = H(0, 2), h10 = H(1, 0), h11 = H(1, 1), h12 = H(1, 2);
+    const double h20 = H(2, 0), h21 = H(2, 1), h22 = H(2, 2);
+    const double cx = center_px_.x(), cy = center_px_.y(), focal = focal_px_;
+    const double* const tx = t.x.data();
+    const double* const ty = t.y.data();
+    unsigned char* const used = t.used.data();
+    unsigned char* const key_excluded = t.key_excluded.data();
+    float* const sampled = t.sampled.data();
     int count = 0;
     for (int i = 0; i < n; ++i) {
-      t.used[i] = 0;
+      used[i] = 0;
       if (excluded) {  // fixed-in-image content at the template pixel (SetExcludedRegion): once per call
-        if (it == 0)
-          t.key_excluded[i] = Excluded(center_px_.x() + focal_px_ * t.x[i], center_px_.y() + focal_px_ * t.y[i]);
-        if (t.key_excluded[i]) continue;
+        if (it == 0) key_excluded[i] = Excluded(cx + focal * tx[i], cy + focal * ty[i]);
+        if (key_excluded[i]) continue;
       }
-      const double wz = H(2, 0) * t.x[i] + H(2, 1) * t.y[i] + H(2, 2);
+      const double wz = h20 * tx[i] + h21 * ty[i] + h22;
       if (!(wz > 1e-9)) continue;
-      const double wx = H(0, 0) * t.x[i] + H(0, 1) * t.y[i] + H(0, 2);
-      const double wy = H(1, 0) * t.x[i] + H(1, 1) * t.y[i] + H(1, 2);
-      const double f_over_z = focal_px_ / wz;  // one division per pixel
-      const double u0 = center_px_.x() + wx * f_over_z, v0 = center_px_.y() + wy * f_over_z;
+      const double wx = h00 * tx[i] + h01 * ty[i] + h02;
+      const double wy = h10 * tx[i] + h11 * ty[i] + h12;
+      const double f_over_z = focal / wz;  // one division per pixel
+      const double u0 = cx + wx * f_over_z, v0 = cy + wy * f_over_z;
       if (excluded && Excluded(u0, v0)) continue;  // fixed-in-image content where it lands
       const double u = u0 * inv_scale, v = v0 * inv_scale;
       if (!(u >= 0.0 && v >= 0.0)) continue;
@@ -1068,18 +1096,20 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
         }
       }
       if (!inside) continue;
-      const unsigned char* r0 = raw.ptr<unsigned char>(iv);
-      const unsigned char* r1 = raw.ptr<unsigned char>(iv + 1);
-      // (Level 0: saturated pixels are -1 in the normalized image, tested below.)
-      if (!float_source && (r0[iu] >= sat || r0[iu + 1] >= sat || r1[iu] >= sat || r1[iu + 1] >= sat)) continue;
+      const unsigned char* r0 = raw_data + static_cast<std::size_t>(iv) * raw_step;
+      const unsigned char* r1 = r0 + raw_step;
+      // (Level 0: saturated pixels are -1 in the normalized image, tested below; the B-spline tests all its 4 x 4
+      // taps, the 2 x 2 among them.)
+      if (!float_source && !bspline && (r0[iu] >= sat || r0[iu + 1] >= sat || r1[iu] >= sat || r1[iu + 1] >= sat))
+        continue;
       const double fu = u - iu, fv = v - iv;
       if (float_source) {
         // Level 0: the normalized image itself (-1 marks hot spots and saturated pixels).
         const float* s0 = smooth0.ptr<float>(iv);
         const float* s1 = smooth0.ptr<float>(iv + 1);
         if (s0[iu] < 0.0f || s0[iu + 1] < 0.0f || s1[iu] < 0.0f || s1[iu + 1] < 0.0f) continue;
-        t.sampled[i] = static_cast<float>((1.0 - fv) * ((1.0 - fu) * s0[iu] + fu * s0[iu + 1]) +
-                                          fv * ((1.0 - fu) * s1[iu] + fu * s1[iu + 1]));
+        sampled[i] = static_cast<float>((1.0 - fv) * ((1.0 - fu) * s0[iu] + fu * s0[iu + 1]) +
+                                        fv * ((1.0 - fu) * s1[iu] + fu * s1[iu + 1]));
       } else {
         // LocalMean(cur_, u0, v0), inline (u0, v0 >= 0 here, so the truncation is its floor).
         double mean = 100.0;
@@ -1087,8 +1117,8 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
           const double lu = u0 * kNormInv, lv = v0 * kNormInv;
           const int ju = static_cast<int>(lu), jv = static_cast<int>(lv);
           if (ju + 1 >= local.cols || jv + 1 >= local.rows) continue;
-          const float* p0 = local.ptr<float>(jv);
-          const float* p1 = local.ptr<float>(jv + 1);
+          const float* p0 = reinterpret_cast<const float*>(local_data + static_cast<std::size_t>(jv) * local_step);
+          const float* p1 = reinterpret_cast<const float*>(local_data + static_cast<std::size_t>(jv + 1) * local_step);
           const float a = p0[ju], b = p0[ju + 1], c = p1[ju], d = p1[ju + 1];
           if (a <= 0.0f || b <= 0.0f || c <= 0.0f || d <= 0.0f) continue;  // hot spot
           const double gu = lu - ju, gv = lv - jv;
@@ -1105,7 +1135,7 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
           s = 0.0;
           int brightest = 0;
           for (int k = 0; k < 4; ++k) {
-            const unsigned char* r = raw.ptr<unsigned char>(iv - 1 + k) + (iu - 1);
+            const unsigned char* r = raw_data + static_cast<std::size_t>(iv - 1 + k) * raw_step + (iu - 1);
             brightest = std::max({brightest, static_cast<int>(r[0]), static_cast<int>(r[1]), static_cast<int>(r[2]),
                                   static_cast<int>(r[3])});
             s += wv[k] * (wu[0] * r[0] + wu[1] * r[1] + wu[2] * r[2] + wu[3] * r[3]);
@@ -1114,9 +1144,9 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
         } else {
           s = (1.0 - fv) * ((1.0 - fu) * r0[iu] + fu * r0[iu + 1]) + fv * ((1.0 - fu) * r1[iu] + fu * r1[iu + 1]);
         }
-        t.sampled[i] = static_cast<float>(100.0 * s / mean);
+        sampled[i] = static_cast<float>(100.0 * s / mean);
       }
-      t.used[i] = 1;
+      used[i] = 1;
       ++count;
     }
     result->num_pixels = count;
@@ -1126,11 +1156,14 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     }
 
     // Photometric gain and offset: weighted least squares of sampled = gain * template + offset.
+    const float* const value = t.value.data();
+    double* const weight = t.weight.data();
+    double* const residual = t.residual.data();
     {
       double sw = 0, st = 0, si = 0, stt = 0, sti = 0;
       for (int i = 0; i < n; ++i) {
-        if (!t.used[i]) continue;
-        const double w = t.weight[i], tv = t.value[i], s = t.sampled[i];
+        if (!used[i]) continue;
+        const double w = weight[i], tv = value[i], s = sampled[i];
         sw += w, st += w * tv, si += w * s, stt += w * tv * tv, sti += w * tv * s;
       }
       const double det = sw * stt - st * st;
@@ -1144,10 +1177,11 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
       }
     }
     t.abs_residual.clear();
+    const double gain = gain_, offset = offset_;
     for (int i = 0; i < n; ++i) {
-      if (!t.used[i]) continue;
-      t.residual[i] = (t.sampled[i] - offset_) / gain_ - t.value[i];
-      t.abs_residual.push_back(std::abs(t.residual[i]));
+      if (!used[i]) continue;
+      residual[i] = (sampled[i] - offset) / gain - value[i];
+      t.abs_residual.push_back(std::abs(residual[i]));
     }
     const std::size_t mid = t.abs_residual.size() / 2;
     const double robust_scale = std::max(0.5, 1.4826 * KthSmallestNonNegative(&t.abs_residual, mid));
@@ -1162,15 +1196,16 @@ bool PhotometricAligner::AlignLevel(int level, int max_iterations, double epsilo
     Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
     double sum2 = 0.0, sum_we2 = 0.0;
     int inliers = 0;
+    const Eigen::Matrix<double, 8, 1>* const jacobian = t.jacobian.data();
     for (int i = 0; i < n; ++i) {
-      if (!t.used[i]) continue;
-      const double e = t.residual[i], ae = std::abs(e);
+      if (!used[i]) continue;
+      const double e = residual[i], ae = std::abs(e);
       const double w = ae <= k ? 1.0 : k / ae;
-      t.weight[i] = w;
+      weight[i] = w;
       if (ae <= k) ++inliers;
       sum2 += e * e;
       sum_we2 += (w * e) * (w * e);
-      const Eigen::Matrix<double, 8, 1>& j = t.jacobian[i];
+      const Eigen::Matrix<double, 8, 1>& j = jacobian[i];
       if (rebuild) AddUpperRankOne(j, w, newton && ae > k ? &A_out : &A);
       b += (w * e) * j;
     }
