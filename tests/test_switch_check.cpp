@@ -2,7 +2,10 @@
 // pass it. The check ran on the refined motion's planar homography, which (the frame's tilt not estimated) leaves
 // the wobble's perspective as a non-rigid residual; the check's residual-shift fit counted it as inconsistent
 // blocks and degraded every keyframe switch of bench_speed 1288x964 (49-64 % of blocks). It now runs on the refined
-// alignment itself, as the direct path checks its own.
+// alignment itself, as the direct path checks its own. With the per-frame relative tilt (on by default) the
+// keyframe's tilt follows the wobble, and the switch frame's refinement was compared with the feature fit through
+// that tilt while the features sit on the calibrated floor: 2 px apart on a right alignment (frame 43 rejected,
+// its step 1.04 mm off); the comparison now runs in the features' geometry (FeatureGeometryMotion).
 #include "optix/frame_tracker.hpp"
 #include "optix/sim/disturbances.hpp"
 #include "optix/sim/floor_texture.hpp"
@@ -74,8 +77,8 @@ TEST_CASE("Keyframe switches of a right alignment under a floor wobble are ok", 
   }
   INFO(reasons);
   CHECK(switches >= 3);
-  // The wobble moves the view itself (d x tilt change, ~0.1 mm over a switch step here, not estimated per frame),
-  // so the bound is 0.6 px of this camera: a wrong alignment is off by a pixel or more.
+  // The wobble moves the view itself (d x tilt change, ~0.1 mm over a switch step here, where the relative tilt
+  // does not take it out), so the bound is 0.6 px of this camera: a wrong alignment is off by a pixel or more.
   CHECK(worst_step_error_mm < 0.3);
   CHECK(degraded == 0);
 }

@@ -392,11 +392,15 @@ struct FrameTracker::Impl {
   double InlierCoverage(const FrameFeatures& features, const std::vector<FeatureMatch>& matches,
                         const std::vector<int>& inliers) const;
   Eigen::Vector3d FloorNormalCam(const Eigen::Vector2d& tilt_rad) const;
-  // held_motion (optional): the same homography's motion with the frame's tilt held at the keyframe's, the one to
-  // compare with a feature fit (which takes the wobble's view shift into the translation as well).
   detail::PlanarMotion FrameMotion(const Eigen::Matrix3d& H_key_cur, const detail::PlanarMotion& init,
-                                   const Eigen::Matrix<double, 8, 8>& homography_covariance, int finest_level,
-                                   detail::PlanarMotion* held_motion = nullptr) const;
+                                   const Eigen::Matrix<double, 8, 8>& homography_covariance, int finest_level) const;
+  // The homography's motion in the feature fit's geometry, the one to compare with a feature fit
+  // (photometric_max_correction_px): keyframe and frame both on the calibrated floor (tilt 0), as RectifiedToFloor
+  // maps the features, so both take the wobble's view shift into the translation alike. With the keyframe's tilt
+  // instead, a keyframe tilt e off the calibration moved the comparison by ~|t| |e| (t: the step in view widths;
+  // 2 px at tests/test_switch_check's wobble, where the keyframe tilt follows the wobble), which rejected right
+  // refinements of switch frames.
+  SE2 FeatureGeometryMotion(const Eigen::Matrix3d& H_key_cur, const detail::PlanarMotion& init) const;
   void MoveKeyFeaturesToCurrent(const SE2& T_key_cur);
   // Photometric initial guess in the keyframe (normalized homography cur <- key, H_cur_key) for a floor motion
   // guess, with the previous frame's floor distance and tilt.
@@ -803,7 +807,7 @@ Eigen::Vector3d FrameTracker::Impl::FloorNormalCam(const Eigen::Vector2d& tilt_r
 detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_key_cur,
                                                      const detail::PlanarMotion& init,
                                                      const Eigen::Matrix<double, 8, 8>& homography_covariance,
-                                                     int finest_level, detail::PlanarMotion* held_motion) const {
+                                                     int finest_level) const {
   // The frame's motion from the keyframe-frame homography: with the keyframe's tilt (estimate_tilt off), unless
   // the relative tilt is significant (estimate_relative_tilt, detail::GatedRelativeTilt); then with it, shrunk by
   // the wobble change the tilt chain expects over the travel from the keyframe (at most the nominal walk's:
@@ -812,7 +816,6 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
   // pulled it on long steps (the first keyframe's, known only to the wobble's spread, most).
   const detail::PlanarMotion held = detail::FitPlanarMotion(H_key_cur, key_tilt_rad, init, half_extent, focal_px,
                                                             options.estimate_floor_distance, options.estimate_tilt);
-  if (held_motion != nullptr) *held_motion = held;
   if (options.estimate_tilt || !options.estimate_relative_tilt || !options.estimate_keyframe_tilt) return held;
   detail::PlanarMotion free_init = held;
   free_init.tilt_cur_rad = prev_tilt_rad;
@@ -834,6 +837,16 @@ detail::PlanarMotion FrameTracker::Impl::FrameMotion(const Eigen::Matrix3d& H_ke
   gated_init.tilt_cur_rad = key_tilt_rad + relative;
   return detail::FitPlanarMotion(H_key_cur, key_tilt_rad, gated_init, half_extent, focal_px,
                                  options.estimate_floor_distance, /*estimate_tilt=*/false);
+}
+
+SE2 FrameTracker::Impl::FeatureGeometryMotion(const Eigen::Matrix3d& H_key_cur,
+                                              const detail::PlanarMotion& init) const {
+  detail::PlanarMotion flat_init = init;
+  flat_init.tilt_cur_rad.setZero();
+  return detail::PlanarMotionToFloor(
+      detail::FitPlanarMotion(H_key_cur, Eigen::Vector2d::Zero(), flat_init, half_extent, focal_px,
+                              options.estimate_floor_distance, /*estimate_tilt=*/false),
+      key_floor_distance_mm);
 }
 
 Eigen::Matrix3d FrameTracker::Impl::HomographyGuess(const SE2& T_key_cur_guess, double prev_floor_mm,
@@ -1137,15 +1150,14 @@ bool FrameTracker::Impl::JobAcceptable() {
   const Eigen::Vector2d prev_tilt_now = prev_tilt_rad;
   T_key_prev = j.T_key_prev;
   prev_tilt_rad = j.prev_tilt_rad;
-  detail::PlanarMotion held;
-  j.refined_motion = FrameMotion(j.aligned.H_cur_key.inverse(), j.init, j.aligned.covariance, 0, &held);
+  j.refined_motion = FrameMotion(j.aligned.H_cur_key.inverse(), j.init, j.aligned.covariance, 0);
   T_key_prev = T_key_prev_now;
   prev_tilt_rad = prev_tilt_now;
   j.T_refined = detail::PlanarMotionToFloor(j.refined_motion, key_floor_distance_mm);
   const double d_mm = j.refined_motion.sigma * key_floor_distance_mm;
   const double mm_per_px = rectifier->mm_per_px();
   // Only a candidate that the feature path would make an ok keyframe (no degraded reason) is adopted.
-  return DifferencePx(detail::PlanarMotionToFloor(held, key_floor_distance_mm), j.fit.T_a_b) <=
+  return DifferencePx(FeatureGeometryMotion(j.aligned.H_cur_key.inverse(), j.init), j.fit.T_a_b) <=
              options.photometric_max_correction_px &&
          std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
          j.refined_motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg) &&
@@ -1477,14 +1489,13 @@ TrackResult FrameTracker::Impl::TrackOptix(const cv::Mat& rectified, TimestampNs
     result.photometric_rms = aligned.rms;
     if (aligned.success) {
       const Eigen::Matrix3d H_key_cur = aligned.H_cur_key.inverse();
-      detail::PlanarMotion held;
-      const detail::PlanarMotion motion = FrameMotion(H_key_cur, init, aligned.covariance, finest_level, &held);
+      const detail::PlanarMotion motion = FrameMotion(H_key_cur, init, aligned.covariance, finest_level);
       const SE2 T_photo = detail::PlanarMotionToFloor(motion, key_floor_distance_mm);
-      // The correction the alignment makes to the feature fit, both with the keyframe's tilt: the feature fit
+      // The correction the alignment makes to the feature fit, both in the features' geometry: the feature fit
       // takes the wobble's view shift into its translation, so against the motion measured with the frame's own
       // relative tilt it differs by that shift (d |w_cur - w_key|, ~2.5 px at 644x482 at the wobble's peaks on a
       // keyframe step), which rejected right refinements of switch frames (and with them the tilt chain's update).
-      const double correction_px = difference_px(detail::PlanarMotionToFloor(held, key_floor_distance_mm), T_key_cur);
+      const double correction_px = difference_px(FeatureGeometryMotion(H_key_cur, init), T_key_cur);
       const double d_mm = motion.sigma * key_floor_distance_mm;
       const bool plausible = std::abs(d_mm - calibration.floor_distance_mm) <= options.max_floor_distance_change_mm &&
                              motion.tilt_cur_rad.norm() <= DegToRad(options.max_tilt_change_deg);
